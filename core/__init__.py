@@ -1,0 +1,1 @@
+"""Shared foundation: the hybrid model, configuration, maps, node runtimes, the service table."""

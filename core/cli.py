@@ -1,0 +1,29 @@
+"""Command-line conventions shared by every entry point: a user's mistake prints one line and
+exits with status 2 (never a traceback); Ctrl-C exits with 130."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+
+class UserError(Exception):
+    """A mistake in what the user gave us (a file, an argument): reported as one line."""
+
+
+def run_main(main: Callable[[Sequence[str] | None], int | None]) -> None:
+    """Run `main(argv)` and turn user errors into a one-line message and exit code 2."""
+    try:
+        code = main(None)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code or 0)
+
+
+def parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """An ArgumentParser that prints usage and exits 2 on a bad command line (argparse's way)."""
+    return argparse.ArgumentParser(prog=prog, description=description)

@@ -1,0 +1,33 @@
+"""The shared `main()` of every stack process: parse the common arguments, load the scenario,
+build the node and run it on real LCM. Each `apps/<process>.py` is three lines around this."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from core.cli import parser, run_main
+from core.lcm_tools import DEFAULT_LCM_URL
+from core.node import Node
+from core.runtime_process import ProcessRuntime
+from core.scenario import Scenario
+
+NodeFactory = Callable[..., Node]  # factory(scenario, *, seed) -> Node
+
+
+def serve(prog: str, description: str, factory: NodeFactory) -> None:
+    """Entry point of a process: `python -m apps.<prog> --scenario S [--seed N] [--lcm-url U]`."""
+
+    def main(argv: Sequence[str] | None) -> int:
+        ap = parser(prog, description)
+        ap.add_argument("--scenario", required=True, help="scenario YAML (or its folder)")
+        ap.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's)")
+        ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL [%(default)s]")
+        ap.add_argument("--duration", type=float, default=None, help="stop after this many s")
+        args = ap.parse_args(argv)
+        scenario = Scenario.load(args.scenario)
+        seed = scenario.seed if args.seed is None else args.seed
+        node = factory(scenario, seed=seed)
+        ProcessRuntime(node, lcm_url=args.lcm_url).run(args.duration)
+        return 0
+
+    run_main(main)

@@ -1,0 +1,88 @@
+"""Process runtime: one node in its own OS process on real LCM and the wall clock.
+
+One thread owns `LCM.handle()` (DESIGN section 8); it is combined with the node's periodic
+tasks through `select` on `LCM.fileno()`. Task deadlines are drift-free (the k-th call is due
+at start + k*T on the monotonic clock); a task that overruns skips the missed calls instead of
+bursting. SIGINT and SIGTERM stop the loop cleanly: `on_stop` runs and a final heartbeat says
+"stopping".
+"""
+
+from __future__ import annotations
+
+import heapq
+import select
+import signal
+import time
+
+import lcm
+
+from core.lcm_tools import DEFAULT_LCM_URL
+from core.node import Node, NodeState, wall_utime
+
+MAX_MESSAGES_PER_WAKE = 200  # bound message handling so timers are never starved
+
+
+class ProcessRuntime:
+    def __init__(self, node: Node, *, lcm_url: str = DEFAULT_LCM_URL) -> None:
+        self.node = node
+        self.lc = lcm.LCM(lcm_url)
+        self._running = False
+        self.overruns = 0
+        node.attach(self)
+        for channel in sorted({s.channel for s in node.subscriptions}):
+            self.lc.subscribe(channel, self._on_message)
+
+    # --- Bus protocol ------------------------------------------------------------------
+    def now_utime(self) -> int:
+        return wall_utime()
+
+    def publish_bytes(self, channel: str, data: bytes) -> None:
+        self.lc.publish(channel, data)
+
+    # --- loop ----------------------------------------------------------------------------
+    def _on_message(self, channel: str, data: bytes) -> None:
+        self.node.dispatch(channel, data)
+
+    def request_stop(self, *_: object) -> None:
+        self._running = False
+
+    def run(self, duration_s: float | None = None) -> None:
+        """Run until stopped by a signal, by `request_stop`, or after `duration_s`."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self.request_stop)
+        node = self.node
+        t0 = time.monotonic()
+        end = None if duration_s is None else t0 + duration_s
+        timers = [(t0 + t.phase_utime * 1e-6, j, 0) for j, t in enumerate(node.tasks)]
+        heapq.heapify(timers)
+        fd = self.lc.fileno()
+        self._running = True
+        node.guarded(node.on_start, what="on_start")
+        try:
+            while self._running and (end is None or time.monotonic() < end):
+                timeout = max(0.0, timers[0][0] - time.monotonic()) if timers else 0.1
+                if end is not None:
+                    timeout = min(timeout, max(0.0, end - time.monotonic()))
+                readable, _, _ = select.select([fd], [], [], timeout)
+                handled = 0
+                while readable and handled < MAX_MESSAGES_PER_WAKE:
+                    self.lc.handle()
+                    handled += 1
+                    readable, _, _ = select.select([fd], [], [], 0.0)
+                now = time.monotonic()
+                while timers and timers[0][0] <= now:
+                    _, j, k = heapq.heappop(timers)
+                    task = node.tasks[j]
+                    node.guarded(task.fn, what=f"task {task.name}")
+                    period = task.period_utime * 1e-6
+                    start = t0 + task.phase_utime * 1e-6
+                    k_next = k + 1
+                    late = time.monotonic() - (start + k_next * period)
+                    if late > 0:  # overrun: skip the calls we missed, keep the grid
+                        skipped = int(late // period) + 1
+                        self.overruns += skipped
+                        k_next += skipped
+                    heapq.heappush(timers, (start + k_next * period, j, k_next))
+        finally:
+            node.guarded(node.on_stop, what="on_stop")
+            node.guarded(node.publish_status, NodeState.STOPPING, what="status")

@@ -1,0 +1,1 @@
+"""Maps and missions. Each scenario is a folder with `scenario.yaml` and a map_server map."""

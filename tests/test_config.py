@@ -1,0 +1,81 @@
+"""Typed configuration and scenarios: defaults, overrides, and errors that name file and key."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from core.config import ConfigError, from_dict
+from core.model import ModelParams
+from core.scenario import Scenario
+from scenarios.draw_maps import LAYOUTS, draw
+from tests.conftest import SCENARIOS
+
+
+@dataclass(frozen=True)
+class Lidar:
+    num_beams: int = 360
+    max_range: float = 12.0
+
+
+@dataclass(frozen=True)
+class Sim:
+    lidar: Lidar = field(default_factory=Lidar)
+    seed: int | None = None
+    gains: tuple[float, float] = (1.0, 2.0)
+
+
+def test_defaults_and_overrides():
+    cfg = from_dict(Sim, {"lidar": {"max_range": 8}, "gains": [3, 4]}, "s.yaml: sim")
+    assert cfg.lidar == Lidar(360, 8.0) and cfg.gains == (3.0, 4.0) and cfg.seed is None
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"lidar": {"num_beams": "abc"}}, r"s.yaml: sim.lidar.num_beams: expected an integer"),
+        ({"lidar": {"beams": 3}}, r"s.yaml: sim.lidar.beams: unknown key"),
+        ({"gains": [1.0]}, r"s.yaml: sim.gains: expected 2 values"),
+        ({"lidar": 5}, r"s.yaml: sim.lidar: expected a mapping"),
+    ],
+)
+def test_errors_name_the_file_and_key(data, message):
+    with pytest.raises(ConfigError, match=message):
+        from_dict(Sim, data, "s.yaml: sim")
+
+
+def test_model_params_from_yaml_keep_paper_defaults():
+    p = from_dict(ModelParams, {"beta1": 100.0}, "x: model")
+    assert p.beta1 == 100.0 and p.alpha == (0.8, 0.8, 0.6, 0.8) and p.f_bar == 12.0
+    with pytest.raises(ConfigError, match="x: model: alpha"):
+        from_dict(ModelParams, {"alpha": [2.0, 0.8, 0.6, 0.8]}, "x: model")
+
+
+@pytest.mark.parametrize("name", sorted(LAYOUTS))
+def test_bundled_scenarios_load_and_maps_match_their_drawing(name):
+    s = Scenario.load(SCENARIOS / name / "scenario.yaml")
+    from core.occupancy_map import OccupancyGrid
+
+    m = OccupancyGrid.load(s.map_path)
+    size, free = LAYOUTS[name]
+    np.testing.assert_array_equal(m.occupied, draw(size, free, name).occupied)
+    x, y = s.person_start_xy()
+    q = s.initial_q()
+    assert m.distance_at(q[0], q[1]) > s.model.robot_radius
+    assert m.distance_at(x, y) > s.model.person_radius
+    assert m.distance_at(s.goal.x, s.goal.y) > s.model.person_radius
+
+
+def test_scenario_errors(tmp_path):
+    bad = tmp_path / "s.yaml"
+    bad.write_text("map: nothere.yaml\nstart: {x: 0, y: 0}\ngoal: {x: 1, y: 1}\n")
+    with pytest.raises(ConfigError, match=r"s\.yaml: map: no such file"):
+        Scenario.load(bad)
+    bad.write_text("start: {x: 0, y: 0}\ngoal: {x: 1, y: 1}\n")
+    with pytest.raises(ConfigError, match=r"s\.yaml\.map: missing required key"):
+        Scenario.load(bad)
+    bad.write_text("map: [unclosed\n")
+    with pytest.raises(ConfigError, match=r"s\.yaml: not valid YAML"):
+        Scenario.load(bad)

@@ -1,0 +1,91 @@
+"""Occupancy maps: map_server round trip, distances and ray casts against hand-computed values."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from core.config import ConfigError
+from core.occupancy_map import OccupancyGrid
+
+
+def _box(res: float = 0.1) -> OccupancyGrid:
+    """A 4 m x 3 m box: one-cell walls all round, a 2-cell pillar at cells (10..11, 20..21)."""
+    occ = np.zeros((30, 40), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[10:12, 20:22] = True
+    unknown = np.zeros_like(occ)
+    unknown[25:28, 2:5] = True
+    return OccupancyGrid(occ, res, (-1.0, 2.0), unknown, "box")
+
+
+def test_pgm_yaml_round_trip(tmp_path):
+    m = _box()
+    for ascii_pgm in (False, True):
+        path = m.save(tmp_path / f"box{int(ascii_pgm)}.yaml", ascii_pgm=ascii_pgm)
+        back = OccupancyGrid.load(path)
+        np.testing.assert_array_equal(back.occupied, m.occupied)
+        np.testing.assert_array_equal(back.unknown, m.unknown)
+        assert back.resolution == m.resolution and back.origin == m.origin
+
+
+def test_world_cell_conventions():
+    m = _box()
+    assert m.world_to_cell(-1.0 + 0.05, 2.0 + 0.05) == (0, 0)
+    # pillar cells 20..21 in x (x = 1.0..1.2), 10..11 in y (y = 3.0..3.2)
+    assert m.is_occupied(np.array([1.1]), np.array([3.1]))[0]
+    assert not m.is_occupied(np.array([0.9]), np.array([3.1]))[0]
+
+
+def test_distance_field_matches_hand_computed_values():
+    m = _box()
+    # cell (row 10, col 15): centre x = 0.55, pillar face at x = 1.0 -> 0.45 m
+    assert m.distance[10, 15] == pytest.approx(0.45)
+    # cell (5, 5): centre (-0.45, 2.55); left wall face x = -0.9, bottom face y = 2.1: 0.45 m
+    assert m.distance[5, 5] == pytest.approx(0.45)
+    assert m.distance[0, 0] == 0.0
+    # unknown cells count only in the planner's field
+    assert m.distance[26, 6] > 0.1 and m.blocked_distance[26, 6] == pytest.approx(0.15)
+
+
+def test_ray_casts_match_geometry():
+    m = _box()
+    x, y = 0.0, 3.1  # in line with the pillar (y 3.0..3.2)
+    r = m.ray_cast(x, y, np.array([0.0, math.pi, math.pi / 2, -math.pi / 2]), 10.0)
+    assert r[0] == pytest.approx(1.0, abs=0.01)  # pillar face at x = 1.0
+    assert r[1] == pytest.approx(0.9, abs=0.01)  # left wall inner face at x = -0.9
+    assert r[2] == pytest.approx(4.9 - 3.1, abs=0.01)  # top wall inner face at y = 4.9
+    assert r[3] == pytest.approx(3.1 - 2.1, abs=0.01)  # bottom wall inner face at y = 2.1
+    diag = m.ray_cast(0.0, 2.5, np.array([math.atan2(1.0, 1.0)]), 10.0)[0]
+    # 45 degrees from (0, 2.5): pillar bottom face y = 3.0 reached at x = 0.5 (< 1.0): misses it,
+    # top wall y = 4.9 at x = 2.4 -> range 2.4 * sqrt(2)
+    assert diag == pytest.approx(2.4 * math.sqrt(2), abs=0.02)
+
+
+def test_ray_beyond_max_range_is_no_return():
+    m = _box()
+    assert np.isinf(m.ray_cast(-0.5, 3.5, np.array([0.0]), 1.0)[0])
+
+
+def test_bad_map_files_name_the_field(tmp_path):
+    m = _box()
+    path = m.save(tmp_path / "box.yaml")
+    text = path.read_text()
+    path.write_text(text.replace("resolution: 0.1\n", ""))
+    with pytest.raises(ConfigError, match=r"box.yaml: resolution: missing"):
+        OccupancyGrid.load(path)
+    path.write_text(text.replace("resolution: 0.1", "resolution: fine"))
+    with pytest.raises(ConfigError, match=r"resolution: wrong type"):
+        OccupancyGrid.load(path)
+    path.write_text(text.replace("image: box.pgm", "image: nothere.pgm"))
+    with pytest.raises(ConfigError, match="image: cannot read"):
+        OccupancyGrid.load(path)
+
+
+def test_lcm_round_trip():
+    m = _box()
+    back = OccupancyGrid.from_lcm(type(m.to_lcm(0)).decode(m.to_lcm(5).encode()))
+    np.testing.assert_array_equal(back.occupied, m.occupied)
+    np.testing.assert_array_equal(back.unknown, m.unknown)
