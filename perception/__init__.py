@@ -1,0 +1,1 @@
+"""Perception: lidar localization, person detection and tracking, gimbal pointing, hybrid state."""
