@@ -13,6 +13,7 @@ import heapq
 import select
 import signal
 import time
+from collections.abc import Callable
 
 import lcm
 
@@ -46,8 +47,11 @@ class ProcessRuntime:
     def request_stop(self, *_: object) -> None:
         self._running = False
 
-    def run(self, duration_s: float | None = None) -> None:
-        """Run until stopped by a signal, by `request_stop`, or after `duration_s`."""
+    def run(
+        self, duration_s: float | None = None, *, until: Callable[[], bool] | None = None
+    ) -> None:
+        """Run until stopped by a signal, by `request_stop`, after `duration_s`, or once
+        `until()` (checked after every wake-up) returns True."""
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self.request_stop)
         node = self.node
@@ -83,6 +87,8 @@ class ProcessRuntime:
                         self.overruns += skipped
                         k_next += skipped
                     heapq.heappush(timers, (start + k_next * period, j, k_next))
+                if until is not None and until():
+                    break
         finally:
             node.guarded(node.on_stop, what="on_stop")
             node.guarded(node.publish_status, NodeState.STOPPING, what="status")

@@ -1,0 +1,64 @@
+"""The process table: every process of the stack, once (openpilot's process config). The
+launcher only reconciles "what should run" against "what runs"."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from core.lcm_tools import lcm_tool
+from core.services import SERVICES
+
+
+@dataclass(frozen=True)
+class LaunchOptions:
+    scenario: str
+    seed: int
+    lcm_url: str
+    log_path: str
+    real_robot: bool = False
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    name: str
+    argv: Callable[[LaunchOptions], list[str]]
+    should_run: Callable[[LaunchOptions], bool]
+    #: The launcher aborts the mission (and stops the robot) if this process dies.
+    critical: bool = True
+
+
+def _node(module: str) -> Callable[[LaunchOptions], list[str]]:
+    def argv(o: LaunchOptions) -> list[str]:
+        return [sys.executable, "-m", module, "--scenario", o.scenario, "--seed", str(o.seed),
+                "--lcm-url", o.lcm_url]  # fmt: skip
+
+    return argv
+
+
+def _logger(o: LaunchOptions) -> list[str]:
+    logged = "|".join(sorted(c for c, s in SERVICES.items() if s.logged))
+    return [lcm_tool("lcm-logger"), "-q", "-f", f"--lcm-url={o.lcm_url}", "-c", f"^({logged})$",
+            o.log_path]  # fmt: skip
+
+
+def _always(_: LaunchOptions) -> bool:
+    return True
+
+
+def _simulated(o: LaunchOptions) -> bool:
+    return not o.real_robot
+
+
+#: Start order matters: the logger first (no message is lost), the sim before its readers.
+PROCESSES: tuple[ProcessSpec, ...] = (
+    ProcessSpec("logger", _logger, _always),
+    ProcessSpec("sim", _node("apps.sim"), _simulated),
+    ProcessSpec("perception", _node("apps.perception"), _always),
+    ProcessSpec("planning", _node("apps.planning"), _always),
+    ProcessSpec("control", _node("apps.control"), _always),
+)
+
+#: What a real Mini Cheetah and its sensor drivers must publish when the sim is not started.
+ROBOT_CHANNELS = ("state_estimator", "lidar_scan", "depth_image", "leash_tension", "gimbal_state")

@@ -1,0 +1,94 @@
+"""`python -m apps.run_lockstep --scenario S --seed N`: the whole guided mission in one process on
+the simulated clock (every message still encoded and decoded): deterministic, faster than real
+time, for batch evaluation. Leaves the same run folder as `make run-robot`."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
+from apps.stack import build_nodes, validate_sections
+from core.cli import parser, run_main
+from core.mission import MissionNode
+from core.occupancy_map import OccupancyGrid
+from core.runtime_lockstep import LockstepRuntime
+from core.scenario import Scenario
+from core.services import SERVICES
+
+PROGRESS_EVERY_S = 5.0  # simulated seconds between progress lines
+
+
+@dataclass
+class LockstepResult:
+    outcome: str | None
+    reason: str
+    run_dir: Path
+    metrics: dict
+    wall_s: float
+    sim_s: float
+
+
+def run_mission(
+    scenario: Scenario, seed: int, run_dir: Path, *, progress: Callable[[str], None] | None = None
+) -> LockstepResult:
+    validate_sections(scenario)
+    mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+    rt = LockstepRuntime([*build_nodes(scenario, seed), mission], record=True)
+    wall0 = time.perf_counter()
+    done = lambda: mission.outcome is not None  # noqa: E731
+    while not done():
+        rt.run_for(PROGRESS_EVERY_S, stop=done)
+        if progress is not None:
+            progress(mission.progress_line())
+    rt.stop()
+    wall = time.perf_counter() - wall0
+    assert rt.recorded is not None
+    rt.recorded = [m for m in rt.recorded if SERVICES[m[1]].logged]
+    rt.write_log(run_dir / LOG_NAME)
+    metrics = write_report(
+        run_dir / LOG_NAME, run_dir, scenario.model, OccupancyGrid.load(scenario.map_path)
+    )
+    metrics.update(
+        {"outcome": mission.outcome, "outcome_reason": mission.outcome_reason,
+         "runtime": "lockstep", "seed": seed, "wall_time_s": wall,
+         "realtime_factor": mission.progress.elapsed_s / wall if wall > 0 else None}
+    )  # fmt: skip
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    return LockstepResult(
+        mission.outcome, mission.outcome_reason, run_dir, metrics, wall, mission.progress.elapsed_s
+    )
+
+
+def write_run_info(run_dir: Path, scenario: Scenario, seed: int, runtime: str, **extra) -> None:
+    info = {"scenario": str(scenario.path.resolve()), "seed": seed, "runtime": runtime, **extra}
+    (run_dir / "run.json").write_text(json.dumps(info, indent=2))
+
+
+def main(argv: Sequence[str] | None) -> int:
+    ap = parser("apps.run_lockstep", __doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="scenarios/paper_doorway/scenario.yaml")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--runs-dir", default=str(RUNS_DIR))
+    args = ap.parse_args(argv)
+    scenario = Scenario.load(args.scenario)
+    seed = scenario.seed if args.seed is None else args.seed
+    run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
+    write_run_info(run_dir, scenario, seed, "lockstep")
+    print(f"lockstep mission {scenario.name} seed {seed} (simulated clock)", flush=True)
+    result = run_mission(scenario, seed, run_dir, progress=lambda s: print(s, flush=True))
+    print(
+        f"{result.outcome}: {result.reason} "
+        f"({result.sim_s:.1f} s simulated in {result.wall_s:.1f} s)"
+    )
+    for line in summary_lines(result.metrics):
+        print(line)
+    print(run_dir)
+    return 0 if result.metrics.get("success") else 1
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,145 @@
+"""The mission monitor (the launcher's node): publishes the scenario's goal and decides when a
+guided mission is over — the person reached the goal, a collision, a timeout.
+
+In simulation it judges by `sim_ground_truth` (evaluation only; the stack never reads it); on a
+real robot, where there is no ground truth, by perception's `human_state`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from core.node import Node
+from core.scenario import Scenario
+from core.services import status_channel
+from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
+from lcmtypes.human_state_lcmt import human_state_lcmt
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from lcmtypes.local_plan_lcmt import local_plan_lcmt
+from lcmtypes.process_status_lcmt import process_status_lcmt
+from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+
+GOAL_ID = 1
+MONITOR_RATE_HZ = 10.0
+
+
+class Outcome:
+    SUCCESS = "success"
+    TIMEOUT = "timeout"
+    COLLISION = "collision"
+
+
+@dataclass
+class Progress:
+    """What the terminal shows while a mission runs."""
+
+    elapsed_s: float = 0.0
+    person_to_goal_m: float = math.nan
+    mode: str = "-"
+    tension_n: float = math.nan
+    plans_per_s: float = 0.0
+    plan_status: str = "-"
+
+
+class MissionNode(Node):
+    main_task = "monitor"
+
+    def __init__(
+        self, scenario: Scenario, *, ground_truth: bool = True, peers: tuple[str, ...] = ()
+    ) -> None:
+        super().__init__("launcher")
+        self.scenario = scenario
+        self.ground_truth = ground_truth
+        self._waiting_for = set(peers)  # the goal goes out once every peer has said hello
+        self.outcome: str | None = None
+        self.outcome_reason = ""
+        self.progress = Progress()
+        self._start_utime: int | None = None
+        self._plan_times: list[int] = []
+        self._person: tuple[float, float] | None = None
+        self.every(1.0, self.publish_goal)
+        self.every(MONITOR_RATE_HZ, self.monitor, name="monitor")
+        self.subscribe("hybrid_state", self.on_hybrid_state)
+        self.subscribe("local_plan", self.on_local_plan)
+        if ground_truth:
+            self.subscribe("sim_ground_truth", self.on_ground_truth)
+        else:
+            self.subscribe("human_state", self.on_human_state)
+        for peer in peers:
+            self.subscribe(status_channel(peer), self.on_peer_status)
+
+    @property
+    def started(self) -> bool:
+        return not self._waiting_for
+
+    def on_peer_status(self, msg: process_status_lcmt) -> None:
+        self._waiting_for.discard(msg.name)
+
+    def publish_goal(self) -> None:
+        if not self.started:
+            return
+        g = self.scenario.goal
+        msg = guide_goal_lcmt()
+        msg.utime = self.now_utime()
+        msg.goal_id = GOAL_ID
+        msg.x, msg.y, msg.theta, msg.tolerance = g.x, g.y, g.theta, g.tolerance
+        msg.valid = True
+        self.publish("guide_goal", msg)
+
+    def on_ground_truth(self, gt: sim_ground_truth_lcmt) -> None:
+        self._person = (gt.person_x, gt.person_y)
+        if gt.robot_collisions or gt.person_collisions:
+            who = "robot" if gt.last_collision_who == 0 else "person"
+            self._finish(
+                Outcome.COLLISION,
+                f"{who} touched a wall at ({gt.last_collision_x:.2f}, {gt.last_collision_y:.2f})",
+            )
+
+    def on_human_state(self, msg: human_state_lcmt) -> None:
+        if msg.valid:
+            self._person = (msg.x, msg.y)
+
+    def on_hybrid_state(self, msg: hybrid_state_lcmt) -> None:
+        self.progress.mode = "taut" if msg.mode == 1 else "slack"
+        self.progress.tension_n = msg.tension
+
+    def on_local_plan(self, msg: local_plan_lcmt) -> None:
+        self._plan_times.append(self.now_utime())
+        del self._plan_times[:-20]
+        self.progress.plan_status = {0: "ok", 1: "safe-stop", 2: "goal", 3: "no-path"}.get(
+            msg.status, str(msg.status)
+        )
+
+    def monitor(self) -> None:
+        if not self.started:
+            return
+        now = self.now_utime()
+        if self._start_utime is None:
+            self._start_utime = now
+            self.publish_goal()
+        p = self.progress
+        p.elapsed_s = (now - self._start_utime) * 1e-6
+        recent = [t for t in self._plan_times if now - t <= 2_000_000]
+        p.plans_per_s = len(recent) / 2.0
+        if self._person is not None:
+            g = self.scenario.goal
+            p.person_to_goal_m = math.hypot(self._person[0] - g.x, self._person[1] - g.y)
+            if p.person_to_goal_m <= g.tolerance:
+                self._finish(Outcome.SUCCESS, f"person reached the goal in {p.elapsed_s:.1f} s")
+        if p.elapsed_s >= self.scenario.timeout_s:
+            self._finish(Outcome.TIMEOUT, f"no arrival within {self.scenario.timeout_s:.0f} s")
+
+    def _finish(self, outcome: str, reason: str) -> None:
+        if self.outcome is None:
+            self.outcome, self.outcome_reason = outcome, reason
+
+    def status_detail(self) -> dict:
+        return {"outcome": self.outcome, "reason": self.outcome_reason, **vars(self.progress)}
+
+    def progress_line(self) -> str:
+        p = self.progress
+        return (
+            f"t={p.elapsed_s:6.1f}s  person->goal={p.person_to_goal_m:5.2f}m  leash={p.mode:5s}  "
+            f"F={p.tension_n:5.1f}N  plans={p.plans_per_s:4.1f}/s  plan={p.plan_status}"
+        )

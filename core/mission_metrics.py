@@ -1,0 +1,167 @@
+"""Metrics of a guided run, computed from its LCM log alone (DESIGN section 6, issue 7):
+success, time to goal, collisions, minimum clearances of robot, person and leash, slack
+episodes and the person's speed during them, solve-time and control-period statistics, and
+localization and tracking errors against the simulator's ground truth."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from core.mission_log import MissionLog
+from core.model import SLACK, ModelParams
+from core.occupancy_map import OccupancyGrid
+
+MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
+LEASH_SAMPLES = 12  # points checked along the leash for its clearance
+
+
+def _stats(a: np.ndarray) -> dict:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {"n": 0}
+    return {
+        "n": int(a.size),
+        "mean": float(a.mean()),
+        "p50": float(np.percentile(a, 50)),
+        "p95": float(np.percentile(a, 95)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
+
+
+def _episodes(t: np.ndarray, flag: np.ndarray, min_s: float) -> list[tuple[int, int]]:
+    """Index ranges [i, j) where `flag` holds for at least `min_s` seconds."""
+    out, start = [], None
+    for i, f in enumerate(np.append(flag, False)):
+        if f and start is None:
+            start = i
+        elif not f and start is not None:
+            if t[min(i, len(t) - 1)] - t[start] >= min_s:
+                out.append((start, i))
+            start = None
+    return out
+
+
+def _interp_xy(t_ref: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> tuple:
+    return np.interp(t, t_ref, x), np.interp(t, t_ref, y)
+
+
+def mission_map(log: MissionLog, fallback: OccupancyGrid | None = None) -> OccupancyGrid | None:
+    msg = log.last("map")
+    return OccupancyGrid.from_lcm(msg) if msg is not None else fallback
+
+
+def compute_metrics(
+    log: MissionLog, params: ModelParams | None = None, grid: OccupancyGrid | None = None
+) -> dict:
+    params = params or ModelParams()
+    grid = mission_map(log, grid)
+    out: dict = {"log": str(log.path), "undecodable_events": log.undecodable}
+    goal = log.last("guide_goal")
+    gt = log.series(
+        "sim_ground_truth",
+        "robot_x", "robot_y", "robot_theta", "person_x", "person_y", "person_vx", "person_vy",
+        "leash_length", "tension", "mode", "robot_collisions", "person_collisions",
+    )  # fmt: skip
+    t = gt["t"]
+    if t.size and goal is not None:
+        d_goal = np.hypot(gt["person_x"] - goal.x, gt["person_y"] - goal.y)
+        reached = np.flatnonzero(d_goal <= goal.tolerance)
+        t0 = log.series("guide_goal")["t"][0]
+        out["goal"] = {"x": goal.x, "y": goal.y, "tolerance": goal.tolerance}
+        out["time_to_goal_s"] = float(t[reached[0]] - t0) if reached.size else None
+        out["final_person_to_goal_m"] = float(d_goal[-1])
+        out["robot_collisions"] = int(gt["robot_collisions"][-1])
+        out["person_collisions"] = int(gt["person_collisions"][-1])
+        out["success"] = (
+            bool(reached.size) and out["robot_collisions"] + out["person_collisions"] == 0
+        )
+        out["duration_s"] = float(t[-1] - t[0])
+        speed = np.hypot(gt["person_vx"], gt["person_vy"])
+        slack = _episodes(t, gt["mode"] == SLACK, MIN_SLACK_EPISODE_S)
+        out["slack_episodes"] = [
+            {
+                "start_s": float(t[i] - t0),
+                "duration_s": float(t[j - 1] - t[i]),
+                "robot_xy": [float(gt["robot_x"][i]), float(gt["robot_y"][i])],
+                "person_speed_mean": float(speed[i:j].mean()),
+                "person_speed_max": float(speed[i:j].max()),
+                "tension_mean": float(gt["tension"][i:j].mean()),
+            }
+            for i, j in slack
+        ]
+        out["person_speed"] = _stats(speed)
+        if grid is not None:
+            out["min_clearance_m"] = _clearances(grid, gt, params)
+    else:
+        out["success"] = None
+        out["note"] = "no sim_ground_truth or guide_goal in the log: outcome metrics need both"
+    plans = log.series("local_plan", "solve_time_ms", "status")
+    if plans["t"].size:
+        out["local_solve_time_ms"] = _stats(plans["solve_time_ms"])
+        out["local_plan_rate_hz"] = _rate(plans["t"])
+        out["local_plan_status_counts"] = {
+            str(int(s)): int((plans["status"] == s).sum()) for s in np.unique(plans["status"])
+        }
+    cmd_t = np.array(log.log_utimes.get("interface", []), dtype=float) * 1e-6
+    if cmd_t.size > 2:
+        period = np.diff(cmd_t) * 1e3
+        out["control_period_ms"] = _stats(period)
+        out["control_jitter_ms"] = _stats(np.abs(period - 10.0))
+    if t.size:
+        out["localization_error"] = _pose_error(log, gt)
+        out["tracking_error"] = _tracking_error(log, gt)
+    status = log.last("status_control")
+    if status is not None:
+        out["control_status_detail"] = json.loads(status.detail or "{}")
+    return out
+
+
+def _rate(t: np.ndarray) -> float:
+    return float((t.size - 1) / (t[-1] - t[0])) if t.size > 1 and t[-1] > t[0] else 0.0
+
+
+def _clearances(grid: OccupancyGrid, gt: dict, params: ModelParams) -> dict:
+    rx, ry, hx, hy = gt["robot_x"], gt["robot_y"], gt["person_x"], gt["person_y"]
+    s = np.linspace(0.0, 1.0, LEASH_SAMPLES)[:, None]
+    lx, ly = hx + s * (rx - hx), hy + s * (ry - hy)
+    return {
+        "robot": float(grid.distance_at(rx, ry).min() - params.robot_radius),
+        "person": float(grid.distance_at(hx, hy).min() - params.person_radius),
+        "leash": float(grid.distance_at(lx, ly).min()),
+    }
+
+
+def _pose_error(log: MissionLog, gt: dict) -> dict:
+    pose = log.series("robot_pose", "x", "y", "theta", "status")
+    if not pose["t"].size:
+        return {"n": 0}
+    ok = pose["status"] == 0
+    gx, gy = _interp_xy(gt["t"], gt["robot_x"], gt["robot_y"], pose["t"])
+    gth = np.interp(pose["t"], gt["t"], np.unwrap(gt["robot_theta"]))
+    pos = np.hypot(pose["x"] - gx, pose["y"] - gy)
+    ang = np.abs((pose["theta"] - gth + math.pi) % (2 * math.pi) - math.pi)
+    return {
+        "position_rms_m": float(np.sqrt(np.mean(pos[ok] ** 2))) if ok.any() else None,
+        "position_max_m": float(pos[ok].max()) if ok.any() else None,
+        "heading_rms_deg": float(np.degrees(np.sqrt(np.mean(ang[ok] ** 2)))) if ok.any() else None,
+        "share_ok": float(ok.mean()),
+    }
+
+
+def _tracking_error(log: MissionLog, gt: dict) -> dict:
+    hs = log.series("human_state", "x", "y", "valid")
+    if not hs["t"].size:
+        return {"n": 0}
+    ok = hs["valid"] > 0
+    gx, gy = _interp_xy(gt["t"], gt["person_x"], gt["person_y"], hs["t"])
+    err = np.hypot(hs["x"] - gx, hs["y"] - gy)
+    return {
+        "position_rms_m": float(np.sqrt(np.mean(err[ok] ** 2))) if ok.any() else None,
+        "position_max_m": float(err[ok].max()) if ok.any() else None,
+        "share_valid": float(ok.mean()),
+    }
