@@ -23,11 +23,17 @@ def serve(prog: str, description: str, factory: NodeFactory) -> None:
         ap.add_argument("--seed", type=int, default=None, help="random seed (default: scenario's)")
         ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL [%(default)s]")
         ap.add_argument("--duration", type=float, default=None, help="stop after this many s")
+        ap.add_argument(
+            "--replay-clock",
+            action="store_true",
+            help="follow the clock of the messages heard (when fed by lcm-logplayer)",
+        )
         args = ap.parse_args(argv)
         scenario = Scenario.load(args.scenario)
         seed = scenario.seed if args.seed is None else args.seed
         node = factory(scenario, seed=seed)
-        ProcessRuntime(node, lcm_url=args.lcm_url).run(args.duration)
+        runtime = ProcessRuntime(node, lcm_url=args.lcm_url, follow_log_clock=args.replay_clock)
+        runtime.run(args.duration)
         return 0
 
     run_main(main)

@@ -5,6 +5,10 @@ tasks through `select` on `LCM.fileno()`. Task deadlines are drift-free (the k-t
 at start + k*T on the monotonic clock); a task that overruns skips the missed calls instead of
 bursting. SIGINT and SIGTERM stop the loop cleanly: `on_stop` runs and a final heartbeat says
 "stopping".
+
+With `follow_log_clock`, the node's clock runs at wall speed but is offset so that it matches
+the `utime` of the first time-stamped message heard: a process fed by `lcm-logplayer` then sees
+the log's time, and its staleness checks mean what they mean live.
 """
 
 from __future__ import annotations
@@ -19,30 +23,45 @@ import lcm
 
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.node import Node, NodeState, wall_utime
+from core.services import SERVICES
 
 MAX_MESSAGES_PER_WAKE = 200  # bound message handling so timers are never starved
 
 
 class ProcessRuntime:
-    def __init__(self, node: Node, *, lcm_url: str = DEFAULT_LCM_URL) -> None:
+    def __init__(
+        self, node: Node, *, lcm_url: str = DEFAULT_LCM_URL, follow_log_clock: bool = False
+    ) -> None:
         self.node = node
         self.lc = lcm.LCM(lcm_url)
         self._running = False
         self.overruns = 0
+        self._follow = follow_log_clock
+        self._offset_utime: int | None = None if follow_log_clock else 0
         node.attach(self)
         for channel in sorted({s.channel for s in node.subscriptions}):
             self.lc.subscribe(channel, self._on_message)
 
     # --- Bus protocol ------------------------------------------------------------------
     def now_utime(self) -> int:
-        return wall_utime()
+        return wall_utime() - (self._offset_utime or 0)
 
     def publish_bytes(self, channel: str, data: bytes) -> None:
         self.lc.publish(channel, data)
 
     # --- loop ----------------------------------------------------------------------------
     def _on_message(self, channel: str, data: bytes) -> None:
+        if self._offset_utime is None:
+            self._lock_clock(channel, data)
         self.node.dispatch(channel, data)
+
+    def _lock_clock(self, channel: str, data: bytes) -> None:
+        try:
+            utime = getattr(SERVICES[channel].msg_type.decode(data), "utime", 0)
+        except Exception:  # undecodable: the node counts it; the clock waits for a good one
+            return
+        if utime > 0:
+            self._offset_utime = wall_utime() - utime
 
     def request_stop(self, *_: object) -> None:
         self._running = False

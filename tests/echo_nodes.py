@@ -1,6 +1,6 @@
 """Two tiny nodes for runtime tests: a pinger that publishes goals with a seeded random payload
 and an echoer that answers each goal on `global_path`. Run one as a process with
-`python -m tests.echo_nodes ping|echo LCM_URL DURATION_S`."""
+`python -m tests.echo_nodes ping|echo LCM_URL DURATION_S [follow]` (follow: the log's clock)."""
 
 from __future__ import annotations
 
@@ -54,4 +54,5 @@ class Echoer(Node):
 if __name__ == "__main__":
     role, url, duration = sys.argv[1], sys.argv[2], float(sys.argv[3])
     node = Pinger() if role == "ping" else Echoer()
-    ProcessRuntime(node, lcm_url=url).run(duration)
+    follow = sys.argv[4:] == ["follow"]
+    ProcessRuntime(node, lcm_url=url, follow_log_clock=follow).run(duration)

@@ -18,9 +18,9 @@ from tests.conftest import ROOT
 from tests.echo_nodes import Echoer, Pinger
 
 
-def _spawn(role: str, url: str, duration: float) -> subprocess.Popen:
+def _spawn(role: str, url: str, duration: float, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "tests.echo_nodes", role, url, str(duration)], cwd=ROOT
+        [sys.executable, "-m", "tests.echo_nodes", role, url, str(duration), *extra], cwd=ROOT
     )
 
 
@@ -49,6 +49,28 @@ def test_two_processes_exchange_messages_over_lcm(test_lcm_url):
     final = statuses[-1]
     assert final.name == "planning" and final.state == 4  # "stopping", sent on shutdown
     assert final.decode_errors == 1  # the garbage was counted, and the process lived on
+
+
+def test_a_replayed_process_follows_the_clock_of_the_log(test_lcm_url):
+    """Fed old messages (as by lcm-logplayer), the process stamps its outputs in log time."""
+    lc = lcm.LCM(test_lcm_url)
+    stamps: list[int] = []
+    lc.subscribe("global_path", lambda c, d: stamps.append(global_path_lcmt.decode(d).utime))
+    echo = _spawn("echo", test_lcm_url, 3.0, "follow")
+    time.sleep(1.0)
+    log_t0 = 1_000_000_000  # an old log: 1000 s after the epoch
+    for k in range(10):
+        goal = guide_goal_lcmt()
+        goal.utime = log_t0 + k * 100_000
+        lc.publish("guide_goal", goal.encode())
+        time.sleep(0.1)  # the goals go out at the pace their stamps say
+    assert echo.wait(5) == 0
+    while lc.handle_timeout(50) > 0:
+        pass
+    assert len(stamps) == 10
+    # the k-th echo left about k * 0.1 s after the first: within 0.3 s of the log's own time
+    for k, t in enumerate(stamps):
+        assert abs(t - (log_t0 + k * 100_000)) < 300_000
 
 
 def _run_lockstep(seed: int) -> list[tuple[int, str, bytes]]:
