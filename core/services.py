@@ -87,3 +87,19 @@ def service(channel: str) -> Service:
 
 def status_channel(process_name: str) -> str:
     return f"status_{process_name}"
+
+
+def markdown_table() -> str:
+    """The channel table as it appears in the README (`python -m core.services`)."""
+    rows = ["| channel | type | rate [Hz] | publisher | logged |", "|---|---|---|---|---|"]
+    for s in _SERVICES:
+        rate = f"{s.rate_hz:g}" if s.rate_hz > 0 else "on event"
+        logged = "yes" if s.logged else "no"
+        rows.append(
+            f"| `{s.channel}` | `{s.msg_type.__name__}` | {rate} | {s.publisher} | {logged} |"
+        )
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

@@ -14,7 +14,12 @@ SHARED_DATA = ROOT.parent / "shared" / "data" / "real"
 SCENARIOS = ROOT / "scenarios"
 
 
+def private_lcm_url(offset: int = 0) -> str:
+    """ttl=0 on a port derived from the pid, so parallel test runs do not hear each other;
+    `offset` gives a test a second, separate bus (e.g. for replaying a recorded one)."""
+    return lcm_url(port=20000 + (os.getpid() * 4 + offset) % 40000, ttl=0)
+
+
 @pytest.fixture(scope="session")
 def test_lcm_url() -> str:
-    """ttl=0 on a port derived from the pid, so parallel test runs do not hear each other."""
-    return lcm_url(port=20000 + os.getpid() % 20000, ttl=0)
+    return private_lcm_url()

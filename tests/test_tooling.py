@@ -94,3 +94,18 @@ def test_metrics_and_plots_from_a_log(tmp_path):
         assert (tmp_path / png.split("/")[-1]).stat().st_size > 10_000
     assert MissionLog.load(tmp_path / "run.lcmlog").undecodable == 0
     assert not math.isnan(m["final_person_to_goal_m"])
+
+
+def test_readme_channel_table_is_the_service_table():
+    from core.services import markdown_table
+
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("<!-- channel-table -->") + len("<!-- channel-table -->\n")
+    end = readme.index("<!-- /channel-table -->")
+    assert readme[start:end].strip() == markdown_table().strip()
+
+
+def test_ci_runs_the_readme_test_command():
+    assert "make test" in (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
+    assert ci[-1] == "make test"
