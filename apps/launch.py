@@ -9,7 +9,9 @@ With `--real-robot` the sim is not started: the robot publishes `state_estimator
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import subprocess
 import sys
 import time
@@ -73,10 +75,24 @@ class LauncherNode(MissionNode):
         self.publish("estop", msg)
 
 
+def _realtime(priority: int):
+    """A pre-exec hook asking for SCHED_FIFO; without the privilege it keeps normal scheduling."""
+
+    def apply() -> None:
+        with contextlib.suppress(OSError):  # PermissionError included
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+
+    return apply if priority > 0 else None
+
+
 def _start(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path) -> subprocess.Popen:
     out = open(run_dir / f"{spec.name}.log", "wb")  # noqa: SIM115  (closed with the process)
     return subprocess.Popen(
-        spec.argv(opts), stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+        spec.argv(opts),
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        preexec_fn=_realtime(spec.realtime_priority),
     )
 
 

@@ -27,6 +27,9 @@ class ProcessSpec:
     should_run: Callable[[LaunchOptions], bool]
     #: The launcher aborts the mission (and stops the robot) if this process dies.
     critical: bool = True
+    #: SCHED_FIFO priority where the OS allows it (0 = normal scheduling). Control's 100 Hz
+    #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it.
+    realtime_priority: int = 0
 
 
 def _node(module: str) -> Callable[[LaunchOptions], list[str]]:
@@ -57,7 +60,7 @@ PROCESSES: tuple[ProcessSpec, ...] = (
     ProcessSpec("sim", _node("apps.sim"), _simulated),
     ProcessSpec("perception", _node("apps.perception"), _always),
     ProcessSpec("planning", _node("apps.planning"), _always),
-    ProcessSpec("control", _node("apps.control"), _always),
+    ProcessSpec("control", _node("apps.control"), _always, realtime_priority=20),
 )
 
 #: What a real Mini Cheetah and its sensor drivers must publish when the sim is not started.
