@@ -6,8 +6,8 @@ as map_server writes it. Occupied means p > occupied_thresh, free p < free_thres
 between, with p = (255 - pixel) / 255 (or pixel / 255 when negate is 1).
 
 The distance field gives, for every cell, the distance from its centre to the nearest
-occupied cell's boundary (exact for axis-aligned walls); ray casting sphere-traces that field
-and bisects the last step, so a 360-beam scan costs a few vectorised passes, not a cell walk.
+occupied cell's boundary (exact for axis-aligned walls); ray casting is exact against the wall
+cells' faces (`core.ray_casting`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from core.config import ConfigError, load_yaml
+from core.ray_casting import WallCaster
 
 PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
 
@@ -114,50 +115,22 @@ class OccupancyGrid:
         return out
 
     # --- ray casting ---------------------------------------------------------------------
+    @cached_property
+    def wall_caster(self) -> WallCaster:
+        return WallCaster(self)
+
     def ray_cast(self, x: float, y: float, angles: np.ndarray, max_range: float) -> np.ndarray:
-        """Range [m] along each world angle from (x, y) to the first occupied cell, np.inf when
-        nothing is hit within max_range or the ray leaves the map. Accurate to ~res/16."""
+        """Range [m] along each world angle (any order) from (x, y) to the first occupied cell,
+        np.inf when nothing is hit within max_range or the ray leaves the map. Exact."""
         angles = np.asarray(angles, dtype=float)
-        dx, dy = np.cos(angles), np.sin(angles)
-        res = self.resolution
-        t = np.zeros_like(angles)
-        last = np.zeros_like(angles)
-        hit = np.zeros(angles.shape, dtype=bool)
-        active = np.ones(angles.shape, dtype=bool)
-        dist = self.distance
-        slack = 0.7072 * res  # a point may lie this far from its cell centre
-        min_step = 0.25 * res
-        for _ in range(10_000):
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                break
-            px, py = x + t[idx] * dx[idx], y + t[idx] * dy[idx]
-            row, col = self.world_to_cell(px, py)
-            inside = self.inside(row, col)
-            occ = np.zeros(idx.size, dtype=bool)
-            occ[inside] = self.occupied[row[inside], col[inside]]
-            hit[idx[occ]] = True
-            gone = ~inside | (t[idx] > max_range)
-            active[idx[occ | gone]] = False
-            go = ~occ & ~gone
-            d = np.zeros(idx.size)
-            d[inside] = dist[row[inside], col[inside]]
-            step = np.maximum(d - slack, min_step)
-            last[idx[go]] = step[go]
-            t[idx[go]] += step[go]
-        # The hit lies within the last step: bisect it.
-        hi = t.copy()
-        lo = np.maximum(t - last, 0.0)
-        h = np.flatnonzero(hit)
-        for _ in range(4):
-            mid = 0.5 * (lo[h] + hi[h])
-            occ = self.is_occupied(x + mid * dx[h], y + mid * dy[h])
-            hi[h] = np.where(occ, mid, hi[h])
-            lo[h] = np.where(occ, lo[h], mid)
-        ranges = np.full(angles.shape, np.inf)
-        ranges[h] = 0.5 * (lo[h] + hi[h])
-        ranges[ranges > max_range] = np.inf
-        return ranges
+        if angles.size == 0:
+            return np.full(angles.shape, np.inf)
+        base = float(angles.flat[0])
+        rel = (angles.ravel() - base) % (2 * math.pi)
+        order = np.argsort(rel, kind="stable")
+        out = np.empty(angles.size)
+        out[order] = self.wall_caster.cast(x, y, base + rel[order], max_range)
+        return out.reshape(angles.shape)
 
     # --- files -----------------------------------------------------------------------------
     @classmethod

@@ -9,6 +9,7 @@ import pytest
 
 from core.config import ConfigError
 from core.occupancy_map import OccupancyGrid
+from tests.conftest import SCENARIOS
 
 
 def _box(res: float = 0.1) -> OccupancyGrid:
@@ -89,3 +90,47 @@ def test_lcm_round_trip():
     back = OccupancyGrid.from_lcm(type(m.to_lcm(0)).decode(m.to_lcm(5).encode()))
     np.testing.assert_array_equal(back.occupied, m.occupied)
     np.testing.assert_array_equal(back.unknown, m.unknown)
+
+
+def march(grid: OccupancyGrid, x: float, y: float, angle: float, max_range: float) -> float:
+    """First occupied point along the ray in 0.5 mm steps (slow, obviously right)."""
+    t = np.arange(0.0, max_range, 0.0005)
+    occ = grid.is_occupied(x + t * math.cos(angle), y + t * math.sin(angle))
+    i = int(np.argmax(occ))
+    return float(t[i]) if occ[i] else math.inf
+
+
+def random_poses(grid: OccupancyGrid, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(grid.distance > 0.25)
+    for r, c in free[rng.integers(len(free), size=n)]:
+        x, y = grid.cell_center(r, c)
+        yield float(x) + rng.uniform(-0.02, 0.02), float(y) + rng.uniform(-0.02, 0.02), rng
+
+
+def test_ray_cast_matches_a_fine_march_on_the_paper_map():
+    grid = OccupancyGrid.load(SCENARIOS / "paper_doorway" / "map.yaml")
+    for x, y, rng in random_poses(grid, 6, seed=1):
+        angles = np.sort(rng.uniform(-math.pi, math.pi, 40))
+        got = grid.ray_cast(x, y, angles, 12.0)
+        want = np.array([march(grid, x, y, a, 12.0) for a in angles])
+        # Never later than the march (which can only step past a sliver of a corner)...
+        assert np.all(got <= want + 0.001)
+        same = np.abs(got - want) <= 0.001
+        assert same.mean() > 0.9
+        # ...and where earlier, the hit grazes a wall corner: a wall within 1 mm of the point.
+        for i in np.flatnonzero(~same):
+            px, py = x + got[i] * math.cos(angles[i]), y + got[i] * math.sin(angles[i])
+            near = [(px + ex, py + ey) for ex in (-1e-3, 1e-3) for ey in (-1e-3, 1e-3)]
+            assert any(bool(grid.is_occupied(*p)) for p in near)
+
+
+def test_ray_cast_takes_angles_in_any_order():
+    grid = OccupancyGrid.load(SCENARIOS / "paper_doorway" / "map.yaml")
+    angles = np.random.default_rng(3).uniform(-10, 10, 100)
+    order = np.argsort(angles)
+    np.testing.assert_allclose(
+        grid.ray_cast(4.0, 4.7, angles, 12.0)[order],
+        grid.ray_cast(4.0, 4.7, angles[order], 12.0),
+        atol=1e-9,
+    )

@@ -1,0 +1,124 @@
+"""Configuration of the perception process (frozen dataclasses, units in comments), read from a
+scenario with `scenario.section("perception", PerceptionConfig)`.
+
+Sections: `localization` (the lidar localizer, perception.localization), `detection` (depth
+person detector), `tracking` (person Kalman filter), `gimbal` (camera pointing), `hybrid`
+(tension filter and mode estimate of DESIGN section 3) and `rates` (publication rates).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from perception.localization import LocalizationConfig
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Floor-plane clustering of a depth frame into people (perception.person_detection)."""
+
+    max_columns: int = 160  # frames are subsampled to at most this many columns [px]
+    min_range: float = 0.2  # nearer returns are the robot or noise [m]
+    max_range: float = 8.0  # farther returns are too sparse to classify [m]
+    floor_margin: float = 0.12  # points lower than this above the floor are floor [m]
+    ceiling_height: float = 2.5  # points higher than this are ceiling/structure [m]
+    cell_size: float = 0.05  # floor-plane grid cell [m]
+    min_cell_area: float = 0.002  # visible surface in a cell for it to count as occupied [m^2]
+    smoothing: float = 0.075  # std of the Gaussian that smooths the surface map [m]
+    peak_separation: float = 0.25  # surface peaks closer than this are one (torso depth) [m]
+    valley_ratio: float = 0.75  # peaks with no dip below this fraction between them: one object
+    min_area: float = 0.25  # visible surface of a person, ~1/3 of a 0.45 x 1.7 m back [m^2]
+    min_top: float = 1.0  # lowest person top (unless cut by the image's top edge) [m]
+    min_cut_top: float = 0.6  # lowest visible top of a person cut by the image's top edge [m]
+    max_top: float = 2.3  # tallest person [m]
+    max_bottom: float = 0.5  # a person stands on the floor: lowest point below this [m]
+    max_width: float = 1.0  # widest footprint of one person (arms out) [m]
+    max_group_extent: float = 3.0  # a connected footprint longer than this is a wall [m]
+    depth_bias: float = 0.177  # axis behind the visible centroid: pi/4 r, cylinder r 0.225 [m]
+    map_clearance: float = 0.15  # the node drops points this close to mapped walls [m]
+
+    def __post_init__(self) -> None:
+        if self.max_columns < 16:
+            raise ValueError("max_columns must be at least 16")
+        if not 0 < self.min_range < self.max_range:
+            raise ValueError("need 0 < min_range < max_range")
+        if not 0 <= self.floor_margin < self.min_cut_top <= self.min_top <= self.max_top:
+            raise ValueError("need floor_margin < min_cut_top <= min_top <= max_top")
+        if self.cell_size <= 0 or self.peak_separation <= self.cell_size:
+            raise ValueError("need 0 < cell_size < peak_separation")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Constant-velocity Kalman filter of the guided person (perception.person_tracking)."""
+
+    accel_std: float = 1.0  # white-acceleration process noise [m/s^2]
+    measurement_std: float = 0.08  # detection position noise [m]
+    gate_chi2: float = 9.21  # Mahalanobis gate, chi2(2 dof) at 99 % [-]
+    leash_margin: float = 0.5  # a detection farther than l0 + this from the robot is not ours [m]
+    init_max_distance: float = 0.8  # a first fix must lie this close to the expected person [m]
+    confirm_hits: int = 3  # associated detections before a tentative track is confirmed [-]
+    coast_after: float = 0.2  # without a detection this long the track is coasting [s]
+    lost_after: float = 1.5  # ... and this long it is lost [s]
+    lost_position_std: float = 0.6  # ... or when the position std grows beyond this [m]
+    taut_measurement: bool = True  # use l = l0 when taut (beyond the paper; off = paper's way)
+    taut_std: float = 0.03  # std of the taut-leash pseudo-measurement [m]
+    leash_stiffness: float = 2000.0  # taut leash + arm, l = l0 + F / k (0: inextensible) [N/m]
+    initial_position_std: float = 0.3  # [m]
+    initial_velocity_std: float = 0.5  # [m/s]
+    max_speed: float = 2.0  # velocity clamp of the estimate (people walk slower) [m/s]
+
+    def __post_init__(self) -> None:
+        if self.coast_after >= self.lost_after:
+            raise ValueError("coast_after must be shorter than lost_after")
+        if min(self.accel_std, self.measurement_std, self.taut_std, self.gate_chi2) <= 0:
+            raise ValueError("noise figures and the gate must be positive")
+
+
+@dataclass(frozen=True)
+class GimbalPointingConfig:
+    """Camera pointing at the tracked person (perception.gimbal_pointing)."""
+
+    aim_height: float = 0.9  # aim at the person's torso, this high above the floor [m]
+    lookahead: float = 0.1  # aim at the track's prediction this far ahead [s]
+    home_pan: float = math.pi  # with no track: look straight behind the robot [rad]
+    home_tilt: float = 0.0  # [rad], positive looks down
+    sweep_amplitude: float = 0.6  # lost: sweep +- this about home [rad]
+    sweep_period: float = 4.0  # [s]
+    pan_min: float = -3.6  # the gimbal's travel [rad]
+    pan_max: float = 3.6  # [rad]
+    tilt_min: float = -0.5  # [rad]
+    tilt_max: float = 0.8  # [rad]
+
+
+@dataclass(frozen=True)
+class HybridConfig:
+    """Hybrid state estimate q, mode and filtered tension (perception.hybrid_state)."""
+
+    tension_time_constant: float = 0.05  # first-order low-pass of the load cell [s]
+    hysteresis: float = 2.0  # taut above F_bar + h, slack below F_bar - h [N]
+    taut_distance_tolerance: float = 0.15  # taut also needs l >= l0 - this [m]
+    tension_max_age: float = 0.1  # older tension: hybrid state invalid [s]
+    pose_max_age: float = 0.5  # older localization fix: invalid [s]
+    person_max_age: float = 1.5  # older person detection: invalid [s]
+
+
+@dataclass(frozen=True)
+class RatesConfig:
+    """Publication rates; the service table's figures are the defaults [Hz]."""
+
+    hybrid_state: float = 50.0
+    robot_pose_odom: float = 100.0
+    gimbal_command: float = 15.0
+    map: float = 0.5
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    localization: LocalizationConfig = field(default_factory=LocalizationConfig)
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    gimbal: GimbalPointingConfig = field(default_factory=GimbalPointingConfig)
+    hybrid: HybridConfig = field(default_factory=HybridConfig)
+    rates: RatesConfig = field(default_factory=RatesConfig)

@@ -1,0 +1,414 @@
+"""Person detection in a depth frame by floor-plane clustering (issue 4; DESIGN section 1: "depth-
+camera person detection" on the gimbal). OpenCV + numpy, no learned weights.
+
+Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few ms):
+1. Subsample to at most `max_columns` columns and back-project with the intrinsics.
+2. Map into the floor frame (x forward, y left, z up, floor at z = 0) with a `FloorFrame`: the
+   gimbal and mount extrinsics of `depth_image_lcmt` (floor frame = body frame), a known floor
+   plane in the camera frame (the real frames), a level camera at a known height, or a plane
+   fitted by RANSAC.
+3. Remove the floor and the ceiling (a height band), optionally mapped structure (`keep`).
+4. Accumulate the *visible surface* of the remaining points on a floor grid: each pixel
+   contributes its footprint (z/fx)(z/fy), so the map does not depend on the distance and area
+   thresholds are in m^2. Connected components (OpenCV) are objects; components longer than
+   `max_group_extent` are walls. A component holding several surface peaks separated by a
+   valley (people side by side, shoulder to shoulder) is split among its peaks (Voronoi on the
+   grid); peaks joined by a ridge without a valley (a wall, a corner) stay one object.
+5. Keep person-like pieces: visible surface, top height (a top cut by the image's upper edge
+   only bounds the height from below), a bottom near the floor, a footprint no wider than a
+   person. The position is the surface centroid pushed `depth_bias` away from the camera, since
+   the camera sees the front of the body, not its axis.
+
+Bad frames (wrong size, non-finite values, nothing valid, undecodable PNG) give an empty result
+with a `status` saying why; nothing here raises on data.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from perception.config import DetectionConfig
+
+# R0 of lcmtypes/depth_image_lcmt.lcm: camera z -> body x, camera x -> -body y, y -> -body z.
+R0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+STATUS_OK = "ok"
+STATUS_EMPTY = "no valid depth"
+STATUS_SIZE = "frame size does not match the intrinsics"
+STATUS_NONFINITE = "non-finite depth values"
+STATUS_DECODE = "undecodable image"
+STATUS_TYPE = "not a 2-D depth array"
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    width: int  # [px]
+    height: int  # [px]
+    fx: float  # [px]
+    fy: float  # [px]
+    cx: float  # [px]
+    cy: float  # [px]
+    depth_scale: float = 0.001  # [m per unit] (millimetres)
+
+    def __post_init__(self) -> None:
+        if self.width <= 0 or self.height <= 0 or self.fx <= 0 or self.fy <= 0:
+            raise ValueError("camera size and focal lengths must be positive")
+        if not self.depth_scale > 0:
+            raise ValueError("depth_scale must be positive")
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+@dataclass(frozen=True)
+class FloorFrame:
+    """Camera -> floor frame: p_floor = rotation @ p_cam + translation; z up, floor at z = 0."""
+
+    rotation: np.ndarray = field(compare=False)  # (3, 3) R_floor_cam
+    translation: np.ndarray = field(compare=False)  # (3,) optical centre in the floor frame [m]
+
+    @classmethod
+    def from_gimbal(cls, pan: float, tilt: float, mount: tuple[float, float, float]) -> FloorFrame:
+        """The body frame of `depth_image_lcmt`: R_body_cam = Rz(pan) Ry(tilt) R0."""
+        return cls(rot_z(pan) @ rot_y(tilt) @ R0, np.asarray(mount, dtype=float))
+
+    @classmethod
+    def level(cls, camera_height: float) -> FloorFrame:
+        """A camera with a horizontal optical axis at `camera_height` above the floor."""
+        return cls(R0.copy(), np.array([0.0, 0.0, camera_height]))
+
+    @classmethod
+    def from_plane(cls, a: float, b: float, c: float, d: float) -> FloorFrame:
+        """The floor plane a x + b y + c z + d = 0 in the camera frame; floor x is the camera's
+        optical axis projected on the floor."""
+        n = np.array([a, b, c], dtype=float)
+        norm = float(np.linalg.norm(n))
+        if not math.isfinite(norm) or norm < 1e-9 or not math.isfinite(d):
+            raise ValueError("floor plane needs a finite, non-zero normal")
+        n, d = n / norm, d / norm
+        if d < 0:  # orient the normal so that the camera (p = 0) lies above the floor
+            n, d = -n, -d
+        if d < 1e-6:
+            raise ValueError("the camera lies on the floor plane")
+        up = n  # height = n . p + d
+        fwd = np.array([0.0, 0.0, 1.0]) - n[2] * n
+        if np.linalg.norm(fwd) < 1e-6:
+            raise ValueError("the camera looks straight along the floor normal")
+        fwd /= np.linalg.norm(fwd)
+        left = np.cross(up, fwd)
+        return cls(np.stack([fwd, left, up]), np.array([0.0, 0.0, d]))
+
+    def to_camera(self, p_floor: np.ndarray) -> np.ndarray:
+        return self.rotation.T @ (np.asarray(p_floor, dtype=float) - self.translation)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One person, in the floor frame (the body frame for the robot's camera)."""
+
+    x: float  # body axis on the floor, forward [m]
+    y: float  # left [m]
+    height: float  # top of the visible body above the floor [m]
+    area: float  # visible surface [m^2]
+    width: float  # footprint extent along its major axis [m]
+    points: int  # back-projected points in the cluster (after subsampling) [-]
+    camera_xyz: tuple[float, float, float]  # body axis at half height, camera frame [m]
+
+
+@dataclass(frozen=True)
+class DetectionResult:
+    detections: list[Detection]
+    status: str = STATUS_OK  # STATUS_OK, or why the frame was rejected
+    candidates: int = 0  # clusters examined (for diagnostics)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == STATUS_OK
+
+
+def decode_depth_png(data: bytes) -> np.ndarray | None:
+    """A 16-bit (or 8-bit) single-channel PNG as a 2-D array; None when undecodable."""
+    if not data:
+        return None
+    buf = np.frombuffer(bytes(data), dtype=np.uint8)
+    try:
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        return None
+    if img is None or img.ndim != 2:
+        return None
+    return img
+
+
+@lru_cache(maxsize=8)
+def _rays(camera: CameraIntrinsics, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit-depth rays (3, N) of the subsampled pixels, their pixel-area factor (N,) and row
+    index (N,) in the subsampled grid."""
+    v, u = np.mgrid[0 : camera.height : stride, 0 : camera.width : stride]
+    rays = np.stack(
+        [
+            (u.ravel() - camera.cx) / camera.fx,
+            (v.ravel() - camera.cy) / camera.fy,
+            np.ones(u.size),
+        ]
+    ).astype(np.float32)
+    area = np.float32(stride * stride / (camera.fx * camera.fy))
+    rows = (v.ravel() // stride).astype(np.int32)
+    return rays, np.full(u.size, area, dtype=np.float32), rows
+
+
+def _frame_array(depth: object, camera: CameraIntrinsics) -> tuple[np.ndarray | None, str]:
+    if isinstance(depth, bytes | bytearray | memoryview):
+        depth = decode_depth_png(bytes(depth))
+        if depth is None:
+            return None, STATUS_DECODE
+    if not isinstance(depth, np.ndarray) or depth.ndim != 2:
+        return None, STATUS_TYPE
+    if depth.shape != (camera.height, camera.width):
+        return None, STATUS_SIZE
+    if depth.dtype.kind == "f" and not np.isfinite(depth).all():
+        return None, STATUS_NONFINITE
+    if depth.dtype.kind not in "fui":
+        return None, STATUS_TYPE
+    return depth, STATUS_OK
+
+
+class PersonDetector:
+    """Detects people in depth frames; stateless apart from cached ray tables."""
+
+    def __init__(self, config: DetectionConfig | None = None) -> None:
+        self.config = config or DetectionConfig()
+
+    def detect(
+        self,
+        depth: np.ndarray | bytes,
+        camera: CameraIntrinsics,
+        floor: FloorFrame,
+        keep: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    ) -> DetectionResult:
+        """People in one frame. `depth` is a raw array (units of camera.depth_scale, 0 = no
+        return) or PNG bytes; `keep(x, y)` may drop floor-frame points (e.g. mapped walls)."""
+        cfg = self.config
+        frame, status = _frame_array(depth, camera)
+        if frame is None:
+            return DetectionResult([], status)
+        stride = max(1, math.ceil(camera.width / cfg.max_columns))
+        rays, pix_area, rows = _rays(camera, stride)
+        z = frame[::stride, ::stride].ravel().astype(np.float32) * np.float32(camera.depth_scale)
+        valid = (z > cfg.min_range) & (z < cfg.max_range)
+        if not valid.any():
+            return DetectionResult([], STATUS_EMPTY)
+        z = z[valid]
+        rot = floor.rotation.astype(np.float32)
+        t = floor.translation.astype(np.float32)
+        dirs = rot @ rays[:, valid]
+        h = dirs[2] * z + t[2]
+        band = (h > cfg.floor_margin) & (h < cfg.ceiling_height)
+        px = dirs[0, band] * z[band] + t[0]
+        py = dirs[1, band] * z[band] + t[1]
+        h, zb = h[band], z[band]
+        area = pix_area[valid][band] * zb * zb
+        row = rows[valid][band]
+        if keep is not None and px.size:
+            mask = np.asarray(keep(px, py), dtype=bool)
+            px, py, h, area, row = px[mask], py[mask], h[mask], area[mask], row[mask]
+        if px.size == 0:
+            return DetectionResult([])
+        last_row = rows[-1]
+        people, candidates = self._cluster(px, py, h, area, row, last_row, (t[0], t[1]))
+        out = []
+        for x, y, top, a, width, n in people:
+            cam = floor.to_camera(np.array([x, y, 0.5 * top]))
+            xyz = (float(cam[0]), float(cam[1]), float(cam[2]))
+            out.append(Detection(float(x), float(y), float(top), float(a), width, n, xyz))
+        return DetectionResult(out, STATUS_OK, candidates)
+
+    def _cluster(
+        self,
+        px: np.ndarray,
+        py: np.ndarray,
+        h: np.ndarray,
+        area: np.ndarray,
+        row: np.ndarray,
+        last_row: int,
+        camera_xy: tuple[float, float],
+    ) -> tuple[list[tuple], int]:
+        cfg = self.config
+        cell = cfg.cell_size
+        x0, y0 = float(px.min()), float(py.min())
+        ci = ((px - x0) / cell).astype(np.int32)
+        cj = ((py - y0) / cell).astype(np.int32)
+        shape = (int(ci.max()) + 1, int(cj.max()) + 1)
+        lin = ci * shape[1] + cj
+        surface = np.bincount(lin, weights=area, minlength=shape[0] * shape[1])
+        surface = surface.reshape(shape).astype(np.float32)
+        occupied = (surface > cfg.min_cell_area).astype(np.uint8)
+        n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(occupied, connectivity=8)
+        smooth = cv2.GaussianBlur(surface, (0, 0), cfg.smoothing / cell)
+        k = 2 * round(0.5 * cfg.peak_separation / cell) + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+        is_peak = (smooth >= cv2.dilate(smooth, kernel)) & (occupied > 0)
+        pi, pj = np.nonzero(is_peak)
+        point_label = labels.ravel()[lin]
+        comp_surface = np.bincount(labels.ravel(), weights=surface.ravel(), minlength=n_labels)
+        people: list[tuple] = []
+        candidates = 0
+        max_cells = cfg.max_group_extent / cell
+        for c in range(1, n_labels):
+            if max(stats[c, cv2.CC_STAT_WIDTH], stats[c, cv2.CC_STAT_HEIGHT]) > max_cells:
+                continue  # a wall (or a crowd merged with one): no person shape to judge
+            if comp_surface[c] < cfg.min_area:
+                continue
+            peaks = self._suppress(pi, pj, labels[pi, pj] == c, smooth)
+            idx = np.flatnonzero(point_label == c)
+            groups = [idx]
+            if len(peaks) > 1:
+                d2 = (ci[idx, None] - peaks[None, :, 0]) ** 2
+                d2 += (cj[idx, None] - peaks[None, :, 1]) ** 2
+                owner = self._objects(peaks, smooth)[np.argmin(d2, axis=1)]
+                groups = [idx[owner == o] for o in np.unique(owner)]
+            for g in groups:
+                candidates += 1
+                person = self._judge(px[g], py[g], h[g], area[g], row[g], last_row, camera_xy)
+                if person is not None:
+                    people.append(person)
+        return people, candidates
+
+    def _suppress(
+        self, pi: np.ndarray, pj: np.ndarray, mine: np.ndarray, smooth: np.ndarray
+    ) -> np.ndarray:
+        """Peaks of one component, strongest first, none closer than peak_separation."""
+        cand = np.stack([pi[mine], pj[mine]], axis=1)
+        if len(cand) <= 1:
+            return cand
+        cand = cand[np.argsort(-smooth[cand[:, 0], cand[:, 1]], kind="stable")]
+        min_d2 = (self.config.peak_separation / self.config.cell_size) ** 2
+        kept: list[np.ndarray] = []
+        for p in cand:
+            if all(float(((p - q) ** 2).sum()) >= min_d2 for q in kept):
+                kept.append(p)
+        return np.array(kept)
+
+    def _objects(self, peaks: np.ndarray, smooth: np.ndarray) -> np.ndarray:
+        """Object id per peak: peaks joined by a ridge (no valley deeper than `valley_ratio`
+        of the lower peak between them) are one object, e.g. a wall; people standing side by
+        side leave a valley between their bodies."""
+        n = len(peaks)
+        parent = np.arange(n)
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                i = parent[i]
+            return i
+
+        height = smooth[peaks[:, 0], peaks[:, 1]]
+        for a in range(n):
+            for b in range(a + 1, n):
+                steps = int(np.abs(peaks[a] - peaks[b]).max()) + 1
+                t = np.linspace(0.0, 1.0, steps + 1)
+                line = np.rint(peaks[a] + t[:, None] * (peaks[b] - peaks[a])).astype(int)
+                floor = float(smooth[line[:, 0], line[:, 1]].min())
+                if floor >= self.config.valley_ratio * min(height[a], height[b]):
+                    parent[root(b)] = root(a)
+        return np.array([root(i) for i in range(n)])
+
+    def _judge(
+        self,
+        px: np.ndarray,
+        py: np.ndarray,
+        h: np.ndarray,
+        area: np.ndarray,
+        row: np.ndarray,
+        last_row: int,
+        camera_xy: tuple[float, float],
+    ) -> tuple | None:
+        """(x, y, top, area, width, points) if the cluster looks like a standing person."""
+        cfg = self.config
+        total = float(area.sum())
+        if total < cfg.min_area:
+            return None
+        top, bottom = float(h.max()), float(h.min())
+        cut_top, cut_bottom = bool((row == 0).any()), bool((row == last_row).any())
+        if top > cfg.max_top or not (top >= cfg.min_top or (cut_top and top >= cfg.min_cut_top)):
+            return None
+        if bottom > cfg.max_bottom and not cut_bottom:
+            return None
+        w = area / total
+        mx, my = float(w @ px), float(w @ py)
+        dx, dy = px - mx, py - my
+        cxx, cyy, cxy = float(w @ (dx * dx)), float(w @ (dy * dy)), float(w @ (dx * dy))
+        angle = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+        along = dx * math.cos(angle) + dy * math.sin(angle)
+        width = float(along.max() - along.min())
+        if width > cfg.max_width:
+            return None
+        rx, ry = mx - camera_xy[0], my - camera_xy[1]
+        rn = math.hypot(rx, ry)
+        if rn > 1e-6:
+            mx, my = mx + cfg.depth_bias * rx / rn, my + cfg.depth_bias * ry / rn
+        return mx, my, top, total, width, int(px.size)
+
+
+def fit_floor(
+    depth: np.ndarray,
+    camera: CameraIntrinsics,
+    *,
+    iterations: int = 1000,
+    inlier_distance: float = 0.03,
+    max_tilt: float = math.radians(60.0),
+    seed: int = 0,
+) -> FloorFrame | None:
+    """RANSAC fit of the floor plane (the largest plane below the camera whose normal lies
+    within `max_tilt` of the camera's up axis, -y), for frames given without floor geometry.
+    None if there is none."""
+    frame, _ = _frame_array(depth, camera)
+    if frame is None:
+        return None
+    stride = max(1, math.ceil(camera.width / 160))
+    rays, _, _ = _rays(camera, stride)
+    z = frame[::stride, ::stride].ravel().astype(np.float64) * camera.depth_scale
+    valid = z > 0
+    if valid.sum() < 50:
+        return None
+    pts = (rays[:, valid] * z[valid]).T.astype(np.float64)
+    rng = np.random.default_rng(seed)
+    best, best_count = None, 0
+    cos_tilt = math.cos(max_tilt)
+    for _ in range(iterations):
+        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:
+            continue
+        n /= norm
+        if n @ a > 0:  # orient the normal from the plane toward the camera (up)
+            n = -n
+        if -n[1] < cos_tilt:  # "up" is the camera's -y: a floor, not a ceiling or a wall
+            continue
+        count = int((np.abs((pts - a) @ n) < inlier_distance).sum())
+        if count > best_count:
+            best, best_count = (n, float(-n @ a)), count
+    if best is None:
+        return None
+    n, d = best
+    inliers = pts[np.abs(pts @ n + d) < inlier_distance]
+    centroid = inliers.mean(axis=0)
+    _, _, vt = np.linalg.svd(inliers - centroid, full_matrices=False)
+    n = vt[-1]
+    try:
+        return FloorFrame.from_plane(n[0], n[1], n[2], float(-n @ centroid))
+    except ValueError:
+        return None

@@ -1,0 +1,100 @@
+"""Validity of a robot-person configuration on the occupancy grid (DESIGN section 4): the robot
+footprint, the person footprint and (beyond the paper) the leash segment between them, all
+checked against the grid's precomputed `blocked_distance` field (unknown counts as blocked,
+off the map is blocked).
+
+Speed is the point (DESIGN section 8): OMPL calls these from Python thousands of times per
+plan, so the field is flattened once into a Python list and every check is float arithmetic
+plus one integer index, never a numpy allocation. Segments are sphere-traced: the field's
+value at a sample bounds how far the next sample may be, so a leash in open space costs two
+or three look-ups.
+
+Conservative discretisation: a look-up returns the field at the cell centre, up to res/sqrt(2)
+from the query point, and traced samples lie up to `step` apart. Every threshold therefore
+adds res/sqrt(2) + step/2 to the clearance asked for, so a pass guarantees the clearance at
+every point of a traced segment, not only at its samples.
+"""
+
+from __future__ import annotations
+
+import math
+
+from core.model import ModelParams
+from core.occupancy_map import OccupancyGrid
+
+
+class Footprint:
+    """Clearance tests for the robot disk, the person disk and the leash segment."""
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        params: ModelParams,
+        margin: float,  # clearance d beyond each footprint radius [m]
+        leash_clearance: float,  # clearance the leash line keeps from walls [m]
+    ) -> None:
+        res = grid.resolution
+        self._field: list[float] = grid.blocked_distance.ravel().tolist()
+        self._width, self._height = grid.width, grid.height
+        self._ox, self._oy = grid.origin
+        self._inv_res = 1.0 / res
+        self.step = 0.5 * res  # the shortest step of a traced segment or motion [m]
+        pad = res * math.sqrt(0.5) + 0.5 * self.step
+        self.pad = pad
+        self.robot_threshold = params.robot_radius + margin + pad  # on the field value [m]
+        self.person_threshold = params.person_radius + margin + pad
+        self.leash_threshold = leash_clearance + pad
+
+    def distance(self, x: float, y: float) -> float:
+        """The blocked-distance field at a world point [m]; 0 off the map."""
+        col = int((x - self._ox) * self._inv_res)
+        row = int((y - self._oy) * self._inv_res)
+        if x < self._ox or y < self._oy or col >= self._width or row >= self._height:
+            return 0.0
+        return self._field[row * self._width + col]
+
+    def segment_slack(self, x0: float, y0: float, x1: float, y1: float, threshold: float) -> float:
+        """min over a traced segment of (field - threshold) [m]; negative means blocked.
+
+        Sphere tracing: a sample with field value f proves a ball of radius f - pad clear, so
+        the next sample may be up to f - threshold + step/2 further on (at least `step`)."""
+        dx, dy = x1 - x0, y1 - y0
+        length = math.hypot(dx, dy)
+        inv = 1.0 / length if length > 1e-12 else 0.0
+        ux, uy = dx * inv, dy * inv
+        # distance() inlined: this loop is the planner's innermost one.
+        field, width, height = self._field, self._width, self._height
+        ox, oy, inv_res, step = self._ox, self._oy, self._inv_res, self.step
+        t = 0.0
+        worst = math.inf
+        while True:
+            x, y = x0 + t * ux - ox, y0 + t * uy - oy
+            col, row = int(x * inv_res), int(y * inv_res)
+            if x < 0.0 or y < 0.0 or col >= width or row >= height:
+                return -threshold
+            s = field[row * width + col] - threshold
+            if s < 0.0:
+                return s
+            if s < worst:
+                worst = s
+            if t >= length:
+                return worst
+            t += s + 0.5 * step if s > 0.5 * step else step
+            if t > length:
+                t = length
+
+    def robot_slack(self, x: float, y: float) -> float:
+        return self.distance(x, y) - self.robot_threshold
+
+    def person_slack(self, x: float, y: float) -> float:
+        return self.distance(x, y) - self.person_threshold
+
+    def leash_slack(self, px: float, py: float, rx: float, ry: float) -> float:
+        return self.segment_slack(px, py, rx, ry, self.leash_threshold)
+
+    def pair_slack(self, px: float, py: float, rx: float, ry: float) -> float:
+        """min of the robot, person and leash slacks [m]; negative means in collision."""
+        s = min(self.robot_slack(rx, ry), self.person_slack(px, py))
+        if s < 0.0:
+            return s
+        return min(s, self.leash_slack(px, py, rx, ry))

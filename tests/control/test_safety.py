@@ -1,0 +1,190 @@
+"""The safety layer on the running node, in lockstep with injected messages (control.safety)."""
+
+from __future__ import annotations
+
+import math
+import struct
+from itertools import pairwise
+
+from control.config import ControlConfig
+from control.safety import Override
+from core.node import NodeState
+from lcmtypes.estop_lcmt import estop_lcmt
+from lcmtypes.gamepad_lcmt import gamepad_lcmt
+from tests.control.peers import Rig, make_plan
+
+CRUISE = (0.8, 0.0, 0.0)
+STEP = 1.0 * 0.01 + 1e-6  # the default planar limit over one 100 Hz tick [m/s]
+
+
+def _cruising_rig(cfg: ControlConfig | None = None) -> Rig:
+    rig = Rig(cfg)
+    rig.peers.plan_u = CRUISE
+    rig.run(2.0)
+    assert math.isclose(rig.last.vx, 0.8, rel_tol=1e-6) and rig.last.override_code == 0
+    return rig
+
+
+def _is_zero(pad: gamepad_lcmt) -> bool:
+    return list(pad.leftStickAnalog) == [0.0, 0.0] and list(pad.rightStickAnalog) == [0.0, 0.0]
+
+
+def _assert_controlled_stop(commands, override: Override) -> None:
+    """Decelerating by at most the limit each tick, never speeding up, reaching and holding 0."""
+    assert all(c.override_code == override and not c.valid for c in commands)
+    vx = [c.vx for c in commands]
+    assert all(0.0 <= b <= a and a - b <= STEP for a, b in pairwise(vx))
+    assert vx[0] > 0.7  # a ramp, not a jump to zero
+    zero_at = vx.index(0.0)
+    assert zero_at <= 0.8 / 0.01 + 1  # 0.8 m/s at 1 m/s^2: 0.8 s
+    assert all(v == 0.0 for v in vx[zero_at:])
+
+
+def test_zero_command_at_100_hz_when_no_plan_ever_arrived():
+    rig = Rig()
+    commands = rig.run(2.0)
+    assert len(rig.gamepads) == len(commands) == 201  # t = 0, 0.01, ..., 2.0 s
+    assert all(_is_zero(p) for p in rig.gamepads)
+    assert {c.override_code for c in commands} == {Override.NO_PLAN}
+    assert {c.plan_id for c in commands} == {-1} and rig.last.reason == "no plan received yet"
+    assert rig.control.state() == NodeState.RUNNING  # waiting for a plan is not a fault
+
+
+def test_an_expired_plan_gives_zero_within_one_tick():
+    rig = Rig()
+    rig.run(0.5)
+    start = rig.rt.now_utime()
+    rig.inject("local_plan", make_plan(start, [0.0, 0.1, 0.2, 0.305], [0.3] * 4, plan_id=7))
+    commands = rig.run(0.5)
+    moving = [c for c in commands if c.utime < start + 305_000]
+    after = [c for c in commands if c.utime >= start + 305_000]
+    assert moving[-1].vx > 0.2 and moving[-1].override_code == 0
+    assert after[0].utime - start < 305_000 + 10_000  # the first tick past the horizon
+    assert all(c.vx == 0.0 and c.override_code == Override.HORIZON_PASSED for c in after)
+    assert after[0].plan_id == 7 and "horizon passed" in after[0].reason
+    assert _is_zero(rig.gamepads[-1])
+
+
+def test_a_stale_hybrid_state_brings_the_robot_to_a_controlled_stop():
+    rig = _cruising_rig()
+    rig.peers.state_on = False  # perception goes silent; plans keep coming
+    commands = rig.run(1.5)
+    stopping = [c for c in commands if c.override_code != 0]
+    assert len(commands) - len(stopping) <= 26  # stale after 0.25 s
+    _assert_controlled_stop(stopping, Override.STATE_STALE)
+    assert _is_zero(rig.gamepads[-1]) and "hybrid state age" in rig.last.reason
+    assert rig.control.state() == NodeState.DEGRADED
+    rig.peers.state_on = True  # perception is back: the robot resumes, within the limit
+    resumed = rig.run(1.0)
+    assert resumed[-1].override_code == 0 and 0.0 < resumed[-1].vx <= 100 * STEP
+
+
+def test_invalid_state_dead_robot_estimate_and_stale_plan_each_stop():
+    for what, override in (
+        ("state_valid", Override.STATE_INVALID),
+        ("robot_alive", Override.ROBOT_STATE_LOST),
+    ):
+        rig = _cruising_rig()
+        setattr(rig.peers, what, False)
+        stopping = [c for c in rig.run(1.5) if c.override_code != 0]
+        _assert_controlled_stop(stopping, override)
+    rig = _cruising_rig()
+    rig.peers.plan_u = None  # the planner goes silent: the last plan ages past 0.5 s
+    stopping = [c for c in rig.run(1.6) if c.override_code != 0]
+    _assert_controlled_stop(stopping, Override.PLAN_STALE)
+
+
+def test_plan_statuses_that_mean_stop():
+    for status, override in ((1, Override.PLAN_SAFE_STOP), (2, Override.GOAL_REACHED)):
+        rig = _cruising_rig()
+        rig.peers.plan_u = None
+        now = rig.rt.now_utime()
+        rig.inject("local_plan", make_plan(now, [0.0, 1.0], [0.8, 0.8], plan_id=99, status=status))
+        stopping = rig.run(1.0)
+        _assert_controlled_stop(stopping, override)
+        assert rig.last.plan_id == 99
+
+
+def _nan_plan_bytes(utime: int) -> bytes:
+    """A plan whose first vx is NaN, written into the encoded bytes (no publisher would)."""
+    msg = make_plan(utime, [0.0, 1.0, 2.0], [0.5, 0.5, 0.5], plan_id=50)
+    marker = struct.pack(">fff", 0.5, 0.5, 0.5)  # the vx array, big-endian like LCM
+    data = msg.encode()
+    i = data.index(marker)
+    return data[:i] + struct.pack(">f", math.nan) + data[i + 4 :]
+
+
+def test_nan_and_out_of_bounds_plans_are_rejected_and_counted():
+    rig = _cruising_rig()
+    rig.peers.plan_u = None
+    now = rig.rt.now_utime()
+    rig.rt.inject("local_plan", _nan_plan_bytes(now))
+    stopping = rig.run(0.3)
+    assert all(c.override_code == Override.PLAN_REJECTED for c in stopping)
+    assert stopping[-1].vx < stopping[0].vx  # decelerating, not following the NaN plan
+    assert stopping[-1].plan_id != 50  # never became the current plan
+    too_fast = make_plan(rig.rt.now_utime(), [0.0, 1.0, 2.0], [1.5, 1.5, 1.5], plan_id=51)
+    backwards = make_plan(rig.rt.now_utime(), [0.0, 1.0, 0.5], [0.5, 0.5, 0.5], plan_id=52)
+    rig.inject("local_plan", too_fast)
+    rig.inject("local_plan", backwards)
+    rig.run(1.0)
+    detail = rig.published_detail()
+    assert detail["plans"]["rejected_by_kind"] == {"non_finite": 1, "bounds": 1, "time": 1}
+    assert "plan 52 rejected: knot times" in detail["plans"]["last_rejection"]
+    assert rig.control.nonfinite_drops == 0  # counted as a rejected plan, not a dropped message
+    assert rig.last.vx == 0.0 and rig.last.override_code == Override.PLAN_REJECTED
+    rig.peers.plan_u = CRUISE  # a good plan clears the rejection
+    rig.run(0.5)
+    assert rig.last.override_code == 0 and rig.last.vx > 0.0
+
+
+def test_the_estop_latches_and_releases_only_when_told():
+    rig = _cruising_rig()
+    engage, hold, release = estop_lcmt(), estop_lcmt(), estop_lcmt()
+    engage.engage, engage.source = True, "operator"
+    release.release, release.source = True, "operator"
+    rig.inject("estop", engage)
+    commands = rig.run(1.0)
+    assert commands[0].vx == 0.0  # the very next tick, no ramp
+    assert all(c.vx == 0.0 and c.override_code == Override.ESTOP for c in commands)
+    rig.inject("estop", hold)  # neither engage nor release: stays latched
+    assert all(c.override_code == Override.ESTOP for c in rig.run(1.0))
+    assert rig.control.status_detail()["estop"] == {
+        "latched": True,
+        "source": "operator",
+        "engagements": 1,
+    }
+    rig.inject("estop", release)
+    resumed = rig.run(0.5)
+    assert resumed[0].override_code == 0 and resumed[0].vx <= STEP  # ramps up from zero
+    assert resumed[-1].vx > 0.4
+
+
+def test_high_tension_scales_the_command_down():
+    rig = _cruising_rig()
+    rig.peers.tension = 90.0  # [N], over the 60 N comfort limit
+    commands = rig.run(2.0)
+    expected = 0.8 * (60.0 - 15.85) / (90.0 - 15.85)  # the paper's affine tension model
+    assert commands[-1].override_code == Override.TENSION_HIGH
+    assert math.isclose(commands[-1].vx, expected, rel_tol=1e-4)
+    assert math.isclose(commands[-1].plan_vx, 0.8, rel_tol=1e-6) and commands[-1].valid
+    vx = [c.vx for c in commands]
+    assert all(a - b <= STEP for a, b in pairwise(vx))
+
+
+def test_stopping_control_sends_a_last_zero():
+    rig = _cruising_rig()
+    rig.rt.stop()
+    assert _is_zero(rig.gamepads[-1]) and rig.last.override_code == Override.SHUTDOWN
+    assert rig.statuses[-1].state == 4  # "stopping"
+
+
+def test_status_reports_tick_period_and_plan_latency():
+    rig = _cruising_rig()
+    rig.run(1.0)
+    detail = rig.published_detail()
+    tick = detail["tick_period"]
+    assert tick["p50_ms"] == tick["max_ms"] == 10.0 and tick["jitter_p99_ms"] == 0.0
+    assert detail["plan_to_command"]["n"] >= 29 and detail["plan_to_command"]["max_ms"] == 0.0
+    assert detail["override"] == "none" and detail["channels"]["hybrid_state"]["alive"]
+    assert rig.statuses[-1].loop_rate == 100.0

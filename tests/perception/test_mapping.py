@@ -1,0 +1,185 @@
+"""Mapping: pose-graph optimisation, scan-to-map SLAM on a synthetic LCM log of the
+paper_doorway map and on a slice of the real Intel log, and the build_map command."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import subprocess
+import sys
+
+import lcm
+import numpy as np
+import pytest
+
+from core.cli import UserError
+from core.occupancy_map import OccupancyGrid
+from core.se2 import compose, relative
+from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
+from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
+from perception.carmen import load_clf, load_relations, relations_error
+from perception.mapping import (
+    MappingConfig,
+    build_trajectory,
+    records_from_lcm_log,
+    records_from_ranges,
+)
+from perception.pose_graph import PoseGraph
+from perception.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
+from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
+
+INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
+START = (4.0, 4.7, 0.0)
+
+
+def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
+    rng = np.random.default_rng(0)
+    truth = [(0.0, 0.0, 0.0)]
+    for k in range(40):  # a 5 m square, four times round
+        truth.append(compose(truth[-1], (0.5, 0.0, math.pi / 2 if k % 10 == 9 else 0.0)))
+    est = [truth[0]]
+    for a, b in itertools.pairwise(truth):
+        z = relative(a, b)
+        est.append(compose(est[-1], tuple(np.add(z, rng.normal(0, 0.02, 3)))))
+    g = PoseGraph()
+    for p in est:
+        g.add_node(p)
+    info = np.diag([2500.0, 2500.0, 2500.0])
+    for k in range(1, len(est)):
+        g.add_edge(k - 1, k, relative(est[k - 1], est[k]), info)
+    for k in range(10, len(truth), 10):  # the true closures, once per lap
+        g.add_edge(k - 10, k, relative(truth[k - 10], truth[k]), info, robust=True)
+    g.add_edge(3, 25, (5.0, 5.0, 1.0), info, robust=True)  # a wrong closure
+    before = np.abs(np.array(est)[:, :2] - np.array(truth)[:, :2]).max()
+    g.optimize()
+    after = np.abs(g.poses[:, :2] - np.array(truth)[:, :2]).max()
+    assert before > 0.5
+    assert after < 0.15
+    assert g.poses[0] == pytest.approx(truth[0], abs=1e-6)  # the origin stays put
+
+
+def _write_lcm_log(path, grid, rng, steps=160):
+    """A run through the start room and doorway: 10 Hz scans, 50 Hz odometry (3 % scale
+    error, heading creeping), the guided person in the scans. Returns the true poses."""
+    truth, log = [], lcm.EventLog(str(path), "w", overwrite=True)
+    odom = (0.0, 0.0, 0.0)
+    prev = None
+    for k in range(steps):
+        t = (START[0] + 0.05 * k, START[1] + 0.2 * math.sin(k / 20), 0.2 * math.sin(k / 30))
+        if prev is not None:
+            d = relative(prev, t)
+            odom = compose(odom, (1.03 * d[0], 1.03 * d[1], d[2] + 0.002))
+        prev = t
+        truth.append(t)
+        utime = 1_000_000 + k * 100_000
+        se = state_estimator_lcmt()
+        se.p = [odom[0], odom[1], 0.3]
+        se.rpy = [0.0, 0.0, odom[2]]
+        for j in range(5):  # odometry a little before the scan too
+            log.write_event(utime - 20_000 * (4 - j), "state_estimator", se.encode())
+        scan = lidar_scan_lcmt()
+        scan.utime = utime
+        scan.angle_min, scan.angle_increment = ANGLE_MIN, ANGLE_INCREMENT
+        scan.range_min, scan.range_max = 0.05, RANGE_MAX
+        person = ((t[0] - 1.2 * math.cos(t[2]), t[1] - 1.2 * math.sin(t[2]), 0.2),)
+        r = synthetic_scan(grid, t, rng, discs=person)
+        scan.num_ranges = len(r)
+        scan.ranges = r.tolist()
+        scan.valid = True
+        log.write_event(utime, "lidar_scan", scan.encode())
+    log.close()
+    return truth
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return OccupancyGrid.load(SCENARIOS / "paper_doorway" / "map.yaml")
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory, grid):
+    path = tmp_path_factory.mktemp("maplog") / "run.lcm"
+    truth = _write_lcm_log(path, grid, np.random.default_rng(1))
+    return path, truth
+
+
+def test_maps_an_lcm_log_of_the_doorway(sim_log, grid, tmp_path):
+    from apps.build_map import main
+
+    path, truth = sim_log
+    out = tmp_path / "built" / "map.yaml"
+    assert main([str(path), "--out", str(out)]) == 0
+    built = OccupancyGrid.load(out)
+    traj = np.loadtxt(out.with_suffix(".csv"), delimiter=",", skiprows=1)
+    assert len(traj) == len(truth)
+    # The map frame is the first scan's pose: compare in the true map frame.
+    est = np.array([compose(START, tuple(p)) for p in traj[:, 1:4]])
+    err = np.hypot(est[:, 0] - np.array(truth)[:, 0], est[:, 1] - np.array(truth)[:, 1])
+    odo = records_from_lcm_log(path, MappingConfig())
+    odo_xy = np.array([compose(START, r.odometry)[:2] for r in odo])
+    odo_err = np.hypot(*(odo_xy - np.array(truth)[:, :2]).T)
+    # Odometry drifts by 1 m over the 8 m run; the scan matching keeps within 5 cm.
+    assert odo_err.max() > 0.8
+    assert err.max() < 0.05
+    # Walls where the true map has them: occupied cells lie on true walls.
+    rows, cols = np.nonzero(built.occupied)
+    x, y = built.cell_center(rows, cols)
+    wx, wy = x + START[0], y + START[1]
+    assert len(wx) > 200
+    near = grid.distance_at(wx, wy) < 0.1
+    assert near.mean() > 0.9  # the person is not mapped (it moves with the robot)
+    assert (~built.unknown & ~built.occupied).sum() > 1000  # free space was carved
+
+
+def test_lcm_log_without_scans_is_a_user_error(tmp_path):
+    p = tmp_path / "empty.lcm"
+    log = lcm.EventLog(str(p), "w", overwrite=True)
+    log.write_event(0, "other", b"123")
+    log.close()
+    with pytest.raises(UserError, match="lidar_scan"):
+        records_from_lcm_log(p, MappingConfig())
+
+
+@pytest.mark.skipif(not INTEL.exists(), reason="real data not present")
+def test_intel_slice_beats_odometry():
+    log = load_clf(INTEL, max_scans=600)
+    rel = load_relations(INTEL.with_name("intel.relations"))
+    cfg = MappingConfig()
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    res = build_trajectory(recs, cfg)
+    ours = relations_error(res.times, res.poses, rel)
+    odo = relations_error(log.times, log.odometry, rel)
+    assert ours["relations_used"] == odo["relations_used"] > 30
+    assert ours["trans_mean_m"] < 0.04
+    assert ours["rot_mean_deg"] < odo["rot_mean_deg"]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["/no/such/file.clf", "--out", "x.yaml"], "no such file"),
+        ([str(ROOT / "README.md"), "--out", "x.txt"], "expected a .yaml"),
+        ([str(ROOT / "README.md"), "--out", "x.yaml", "--resolution", "0"], "resolution"),
+    ],
+)
+def test_build_map_bad_input(args, message):
+    from apps.build_map import main
+
+    with pytest.raises(UserError, match=message):
+        main(args)
+
+
+def test_build_map_exits_2_with_one_line(tmp_path):
+    bad = tmp_path / "bad.clf"
+    bad.write_text("garbage\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "apps.build_map", str(bad), "--out", str(tmp_path / "m.yaml")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "no FLASER" in proc.stderr
