@@ -33,3 +33,16 @@ def test_mapping_round_trips_through_the_wire():
     u = U(-0.3, -0.1, 1.1)
     back = from_gamepad(type(to_gamepad(u)).decode(to_gamepad(u).encode()))
     assert all(math.isclose(a, b, rel_tol=1e-6) for a, b in zip(back, u, strict=True))
+
+
+def test_small_commands_are_lifted_past_the_robots_deadband_or_zeroed():
+    """The robot ignores |axis| < 0.075; a command asking for motion must still move it."""
+    pad = to_gamepad(U(0.05, -0.03, 0.04))
+    vx, vy, omega = from_gamepad(pad)
+    assert math.isclose(vx, 0.075, rel_tol=1e-6)  # 0.05 is nearer 0.075 than 0
+    assert vy == 0.0  # 0.03 is nearer 0
+    assert math.isclose(omega, 0.075, rel_tol=1e-6)
+    back = from_gamepad(to_gamepad(U(-0.06, 0.0, -0.2)))
+    assert all(
+        math.isclose(a, b, rel_tol=1e-6) for a, b in zip(back, (-0.075, 0.0, -0.2), strict=True)
+    )
