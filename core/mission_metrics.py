@@ -16,6 +16,7 @@ from core.occupancy_map import OccupancyGrid
 
 MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
 LEASH_SAMPLES = 12  # points checked along the leash for its clearance
+STILL_SPEED = 0.05  # the paper's "standing still" during a slack phase [m/s]
 
 
 def _stats(a: np.ndarray) -> dict:
@@ -90,6 +91,9 @@ def compute_metrics(
                 "robot_xy": [float(gt["robot_x"][i]), float(gt["robot_y"][i])],
                 "person_speed_mean": float(speed[i:j].mean()),
                 "person_speed_max": float(speed[i:j].max()),
+                "person_speed_min": float(speed[i:j].min()),
+                # the person needs ~0.5 s to come to rest once the pull stops
+                "person_still_s": float(np.sum(np.diff(t[i:j]) * (speed[i : j - 1] < STILL_SPEED))),
                 "tension_mean": float(gt["tension"][i:j].mean()),
             }
             for i, j in slack

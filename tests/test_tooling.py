@@ -87,6 +87,7 @@ def test_metrics_and_plots_from_a_log(tmp_path):
     assert ep["start_s"] == pytest.approx(8.0, abs=0.03)
     assert ep["duration_s"] == pytest.approx(2.0, abs=0.05)
     assert ep["person_speed_max"] == 0.0
+    assert ep["person_still_s"] == pytest.approx(2.0, abs=0.05)
     # robot at y = 2.0: 1.5 m above the wall face at y = 0.5, less its radius
     assert m["min_clearance_m"]["robot"] == pytest.approx(1.5 - 0.2, abs=0.03)
     assert m["min_clearance_m"]["leash"] == pytest.approx(1.5, abs=0.03)

@@ -1,0 +1,94 @@
+"""Configuration of the planning process (DESIGN section 4): the local MPC (both formulations),
+the obstacle selection for its constraints, the safe stop plan and the node's own timing.
+
+Read with `scenario.section("planning", PlanningConfig)`; every field has units and a default.
+The global planner's own section (`planning.global_planner` in a scenario) is its
+`GlobalPlannerConfig`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from planning.global_planner import GlobalPlannerConfig
+
+
+@dataclass(frozen=True)
+class MpcWeights:
+    """The cost of DESIGN section 4:
+    ||q_N - q_target||^2_Q + S_t t + sum(||u_k||^2_R + S_F F_k + S_l (l0 - l_k) + S_dF dF^2).
+
+    The paper writes S_dF (F_{k+1} - F_k) without a square; summed over the horizon that
+    telescopes to F_N - F_0, which penalises nothing, so the change is squared here."""
+
+    q_terminal: tuple[float, float, float, float, float] = (20.0, 20.0, 2.0, 1.0, 2.0)  # Q
+    r_input: tuple[float, float, float] = (0.2, 0.4, 0.1)  # R on (vx, vy, omega)
+    s_time: float = 0.5  # S_t, per second of horizon [1/s]
+    s_force: float = 0.005  # S_F [1/N]
+    s_slack: float = 0.2  # S_l, per metre of slack leash per knot [1/m]
+    s_dforce: float = 1e-4  # S_dF [1/N^2]
+
+
+@dataclass(frozen=True)
+class ObstacleConfig:
+    """Nearby occupied cells as circles for the constraints ||x - x_obs|| >= d + r + r_obs."""
+
+    count: int = 6  # circles per footprint (robot, person) and solve [-]
+    search_radius: float = 2.0  # consider cells within this of the predicted path [m]
+    spacing: float = 0.3  # chosen circles are at least this far apart [m]
+    margin: float = 0.05  # d, clearance beyond both radii [m]
+
+
+@dataclass(frozen=True)
+class LocalMpcConfig:
+    """Horizon, solver budget and weights shared by both formulations."""
+
+    knots: int = 15  # N intervals (dt = horizon / N) [-]
+    horizon_s: float = 2.5  # nominal horizon; the fixed one when free_final_time is off [s]
+    min_horizon_s: float = 1.0  # free final time bounds [s]
+    max_horizon_s: float = 4.0  # [s]
+    free_final_time: bool = False  # fast formulation only; the paper's is always free
+    lookahead_speed: float = 0.6  # q_target is this speed x horizon ahead on the path [m/s]
+    jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
+    max_iterations: int = 30  # solver iterations per schedule (fast formulation) [-]
+    defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
+    max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
+    deadline_s: float = 0.08  # a solve slower than this is late: safe plan [s]
+    paper_max_iterations: int = 300  # the paper-faithful formulation's budget [-]
+    paper_deadline_s: float = 5.0  # [s]
+    weights: MpcWeights = field(default_factory=MpcWeights)
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
+
+    def __post_init__(self) -> None:
+        if self.knots < 2:
+            raise ValueError("knots must be at least 2")
+        if not 0 < self.min_horizon_s <= self.horizon_s <= self.max_horizon_s:
+            raise ValueError("need 0 < min_horizon_s <= horizon_s <= max_horizon_s")
+
+
+@dataclass(frozen=True)
+class SafePlanConfig:
+    """Decelerate-to-stop plan, published whenever no trustworthy MPC plan exists."""
+
+    decel: float = 0.8  # |dv/dt| while stopping, within the robot's ability [m/s^2]
+    yaw_decel: float = 2.0  # |d omega/dt| [rad/s^2]
+    dt: float = 0.1  # knot spacing [s]
+    duration_s: float = 2.0  # plan length; long enough to stop from max speed [s]
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    """The planning node: formulation, rates, staleness and replanning thresholds."""
+
+    formulation: str = "fast"  # "fast" (default, fastest measured) or "paper"
+    local_rate_hz: float = 10.0  # local replanning rate [Hz]
+    path_republish_hz: float = 1.0  # global path re-publication rate [Hz]
+    max_state_age_s: float = 0.3  # an older hybrid state is stale: safe plan [s]
+    replan_distance: float = 0.8  # replan the global path when the robot strays this far [m]
+    local: LocalMpcConfig = field(default_factory=LocalMpcConfig)
+    safe: SafePlanConfig = field(default_factory=SafePlanConfig)
+    global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
+
+    def __post_init__(self) -> None:
+        if self.formulation not in ("fast", "paper"):
+            raise ValueError(f"formulation must be 'fast' or 'paper', got {self.formulation!r}")

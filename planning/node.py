@@ -1,0 +1,273 @@
+"""The planning process (DESIGN sections 2 and 4): hybrid state + goal + map in, the global path
+and the 10 Hz local plan out.
+
+Each `plan` tick takes the newest hybrid state and, in this order, publishes a safe stop plan
+(status 1, with the reason) when there is no valid, fresh, finite state, no map or no goal;
+a goal-reached plan (status 2, zero inputs) when the person is within the goal's tolerance;
+a stop with status 3 when no global path exists; and otherwise the local MPC's plan (which
+is itself a safe stop when its solve failed or was late). The global path is replanned when
+the goal or the map changes or the robot strays from the path, and re-published at 1 Hz.
+The plan's utime is the hybrid state's; its knot times are relative to it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from core.model import TAUT, ModelParams
+from core.node import Node, NodeState
+from core.occupancy_map import OccupancyGrid
+from core.scenario import Scenario
+from lcmtypes.global_path_lcmt import global_path_lcmt
+from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from lcmtypes.local_plan_lcmt import local_plan_lcmt
+from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
+from planning.config import PlanningConfig
+from planning.global_planner import GlobalPath, plan_global, robot_goal
+from planning.local_mpc import FastLocalPlanner, MpcBase
+from planning.local_mpc_paper import PaperLocalPlanner
+from planning.safe_plan import (
+    STATUS_GOAL_REACHED,
+    STATUS_NO_PATH,
+    STATUS_OK,
+    STATUS_SAFE_STOP,
+    LocalPlanResult,
+    safe_stop_plan,
+)
+
+GLOBAL_RETRY_S = 1.0  # a failed global plan is retried this often [s]
+
+
+def local_plan_message(plan: LocalPlanResult, utime: int, plan_id: int) -> local_plan_lcmt:
+    """`local_plan_lcmt` of a plan: one entry per knot, the last repeating the last input."""
+    msg = local_plan_lcmt()
+    msg.utime, msg.plan_id, msg.status = int(utime), int(plan_id), int(plan.status)
+    msg.reason, msg.solver = plan.reason[:200], plan.solver
+    msg.solve_time_ms, msg.iterations, msg.cost = plan.solve_time_ms, plan.iterations, plan.cost
+    n = len(plan.times)
+    msg.num_knots = n
+    inputs = np.vstack([plan.inputs, plan.inputs[-1:]]) if len(plan.inputs) else np.zeros((n, 3))
+    msg.t = plan.times.tolist()
+    msg.x, msg.y, msg.theta, msg.phi, msg.l = (plan.states[:, i].tolist() for i in range(5))
+    msg.mode = [int(m) for m in plan.modes]
+    msg.force = plan.forces.tolist()
+    msg.vx, msg.vy, msg.omega = (inputs[:, i].tolist() for i in range(3))
+    msg.valid = True
+    return msg
+
+
+class PlanningNode(Node):
+    main_task = "plan"
+
+    def __init__(
+        self, params: ModelParams, cfg: PlanningConfig, *, grid: OccupancyGrid | None = None
+    ):
+        super().__init__("planning")
+        self.params = params
+        self.cfg = cfg
+        planner_cls = FastLocalPlanner if cfg.formulation == "fast" else PaperLocalPlanner
+        self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe)
+        self.grid = grid
+        self._grid_key: tuple | None = None
+        self.state_msg: hybrid_state_lcmt | None = None
+        self.goal: guide_goal_lcmt | None = None
+        self.path: GlobalPath | None = None
+        self._path_goal: tuple | None = None
+        self._path_utime = 0
+        self._path_attempt_utime: int | None = None
+        self._path_msg: global_path_lcmt | None = None
+        self.last_plan: LocalPlanResult | None = None
+        self._last_plan_utime = 0
+        self.plan_id = 0
+        self.replans = 0
+        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0}
+        self.solve_times: deque[float] = deque(maxlen=200)
+        self.last_reason = ""
+        self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True)
+        self.subscribe("guide_goal", self.on_goal)
+        self.subscribe("map", self.on_map)
+        self.every(cfg.local_rate_hz, self.plan, name="plan")
+        self.every(cfg.path_republish_hz, self.republish_path, name="path")
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, *, seed: int) -> PlanningNode:
+        del seed  # planning is deterministic (OMPL's RNG is seeded by the global planner)
+        return cls(scenario.model, scenario.section("planning", PlanningConfig))
+
+    # --- inputs --------------------------------------------------------------------------
+    def on_state(self, msg: hybrid_state_lcmt) -> None:
+        self.state_msg = msg
+
+    def on_goal(self, msg: guide_goal_lcmt) -> None:
+        self.goal = msg if msg.valid else None
+
+    def on_map(self, msg: occupancy_grid_lcmt) -> None:
+        if not msg.valid:
+            return
+        key = (
+            msg.width,
+            msg.height,
+            msg.resolution,
+            msg.origin_x,
+            msg.origin_y,
+            hash(bytes(np.asarray(msg.cells, dtype=np.int8))),
+        )
+        if key != self._grid_key:
+            self.grid = OccupancyGrid.from_lcm(msg)
+            self._grid_key = key
+            self.path = None  # a new map invalidates the path
+
+    # --- the 10 Hz loop --------------------------------------------------------------------
+    def plan(self) -> None:
+        now = self.now_utime()
+        st = self.state_msg
+        utime = st.utime if st is not None else now
+        q = None if st is None else np.array([st.x, st.y, st.theta, st.phi, st.l], dtype=float)
+        mode = TAUT if st is None else int(st.mode)
+        reason = self._precondition(now, st, q)
+        if reason:
+            self._publish(self._stop(q, mode, reason, now), utime)
+            return
+        assert q is not None and self.goal is not None and self.grid is not None
+        if self._goal_reached(q):
+            plan = safe_stop_plan(
+                q,
+                mode,
+                np.zeros(3),
+                self.params,
+                self.cfg.safe,
+                "goal reached",
+                status=STATUS_GOAL_REACHED,
+            )
+            self._publish(plan, utime)
+            return
+        self._update_path(q, now)
+        if self.path is None or not self.path.ok:
+            why = "no global path" if self.path is None else f"no global path: {self.path.reason}"
+            self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
+            return
+        plan = self.planner.solve(
+            q, mode, self.path.waypoints, self.path.modes, self.grid, t_now=utime * 1e-6
+        )
+        self.solve_times.append(plan.solve_time_ms)
+        self._publish(plan, utime)
+
+    def _precondition(self, now: int, st: hybrid_state_lcmt | None, q: np.ndarray | None) -> str:
+        if st is None or q is None:
+            return "no hybrid state"
+        if not np.isfinite(q).all() or not math.isfinite(st.tension):
+            return "non-finite hybrid state"
+        if not st.valid:
+            return "hybrid state invalid"
+        age = (now - st.utime) * 1e-6
+        if age > self.cfg.max_state_age_s:
+            return f"stale hybrid state ({age:.2f} s old)"
+        if self.grid is None:
+            return "no map"
+        if self.goal is None:
+            return "no goal"
+        return ""
+
+    def _goal_reached(self, q: np.ndarray) -> bool:
+        assert self.goal is not None
+        psi = q[2] - q[3]
+        xh, yh = q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
+        return math.hypot(xh - self.goal.x, yh - self.goal.y) <= self.goal.tolerance
+
+    def _stop(
+        self,
+        q: np.ndarray | None,
+        mode: int,
+        reason: str,
+        now: int,
+        *,
+        status: int = STATUS_SAFE_STOP,
+    ) -> LocalPlanResult:
+        """Decelerate from what the robot was last told to do."""
+        self.planner.reset()  # the robot stops: the last solution must not warm-start
+        u_now = np.zeros(3)
+        if self.last_plan is not None:
+            u_now = self.last_plan.input_at((now - self._last_plan_utime) * 1e-6)
+        return safe_stop_plan(q, mode, u_now, self.params, self.cfg.safe, reason, status=status)
+
+    def _publish(self, plan: LocalPlanResult, utime: int) -> None:
+        self.plan_id += 1
+        self.counts[("ok", "safe_stop", "goal_reached", "no_path")[plan.status]] += 1
+        if plan.status != STATUS_OK:
+            self.last_reason = plan.reason
+        self.last_plan, self._last_plan_utime = plan, utime
+        self.publish("local_plan", local_plan_message(plan, utime, self.plan_id))
+
+    # --- global path -----------------------------------------------------------------------
+    def _update_path(self, q: np.ndarray, now: int) -> None:
+        assert self.goal is not None and self.grid is not None
+        goal_key = (self.goal.goal_id, self.goal.x, self.goal.y, self.goal.theta)
+        if not self._needs_global_plan(q, goal_key, now):
+            return
+        goal_q = robot_goal(self.goal.x, self.goal.y, self.goal.theta, self.params)
+        self.path = plan_global(self.grid, q, goal_q, self.params, self.cfg.global_planner)
+        self._path_goal, self._path_utime = goal_key, now
+        self.replans += 1
+        self.planner.reset()
+        self._path_msg = self._path_message(now)
+        self.publish("global_path", self._path_msg)
+
+    def _needs_global_plan(self, q: np.ndarray, goal_key: tuple, now: int) -> bool:
+        if self.path is None or goal_key != self._path_goal:
+            return True
+        if not self.path.ok:
+            return now - self._path_utime >= GLOBAL_RETRY_S * 1e6
+        return self._distance_to_path(q) > self.cfg.replan_distance
+
+    def _distance_to_path(self, q: np.ndarray) -> float:
+        assert self.path is not None
+        return float(np.min(np.linalg.norm(self.path.waypoints[:, :2] - q[:2], axis=1)))
+
+    def _path_message(self, now: int) -> global_path_lcmt:
+        assert self.path is not None and self.goal is not None
+        p = self.path
+        msg = global_path_lcmt()
+        msg.utime, msg.goal_id, msg.status = now, self.goal.goal_id, p.status
+        msg.reason, msg.planner = p.reason[:200], p.planner
+        msg.plan_time_ms, msg.length = p.plan_time_ms, p.length
+        msg.num_points = len(p.waypoints)
+        msg.x, msg.y, msg.theta, msg.phi, msg.l = (p.waypoints[:, i].tolist() for i in range(5))
+        msg.valid = p.ok
+        return msg
+
+    def republish_path(self) -> None:
+        if self._path_msg is not None:
+            self._path_msg.utime = self.now_utime()
+            self.publish("global_path", self._path_msg)
+
+    # --- health ----------------------------------------------------------------------------
+    def state(self) -> int:
+        if self.last_plan is not None and self.last_plan.status in (
+            STATUS_SAFE_STOP,
+            STATUS_NO_PATH,
+        ):
+            return NodeState.DEGRADED
+        return NodeState.RUNNING
+
+    def status_detail(self) -> dict:
+        t = np.asarray(self.solve_times, dtype=float)
+        detail: dict = {
+            "formulation": self.cfg.formulation,
+            "solver": self.planner.name,
+            "plans": self.plan_id,
+            **self.counts,
+            "global_replans": self.replans,
+            "global_status": None if self.path is None else self.path.status,
+            "last_reason": self.last_reason,
+        }
+        if t.size:
+            detail.update(
+                solve_p50_ms=float(np.percentile(t, 50)),
+                solve_p95_ms=float(np.percentile(t, 95)),
+                solve_max_ms=float(t.max()),
+            )
+        return detail

@@ -1,0 +1,65 @@
+"""Nearby obstacles for the local MPC's collision constraints (DESIGN section 4):
+||x_k - x_obs|| >= d + r + r_obs for the robot and likewise for the person.
+
+A map has thousands of occupied cells; the MPC takes a fixed, small number of circles per
+footprint so that its problem keeps one size and compiles once. Per solve, the occupied
+(and unknown) cells near the predicted path are ranked by their distance to it and picked
+greedily with a minimum spacing, so that the circles spread along the nearest walls instead
+of piling up at one corner. Unused slots are parked far away.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+from core.occupancy_map import OccupancyGrid
+from planning.config import ObstacleConfig
+
+FAR = 1e3  # a parked (unused) circle's coordinate [m]
+
+
+class ObstacleSelector:
+    """Caches the blocked cells' centres of one grid and picks circles near a path."""
+
+    def __init__(self, grid: OccupancyGrid, cfg: ObstacleConfig) -> None:
+        self.grid = grid
+        self.cfg = cfg
+        blocked = grid.occupied | grid.unknown
+        # Only cells on an obstacle's boundary can be nearest to a free point.
+        inner = ndimage.binary_erosion(blocked, border_value=1)
+        rows, cols = np.nonzero(blocked & ~inner)
+        cx, cy = grid.cell_center(rows, cols)
+        self.cells = np.column_stack([cx, cy]).astype(float)
+        # A cell is a square; the circle around it must cover its corners.
+        self.cell_radius = grid.resolution * np.sqrt(0.5)
+
+    def select(self, points: np.ndarray) -> np.ndarray:
+        """(count, 3) circles (x, y, r) nearest to the (M, 2) `points`, parked when unused."""
+        out = np.tile([FAR, FAR, 0.0], (self.cfg.count, 1))
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        if self.cells.size == 0 or pts.size == 0:
+            return out
+        lo, hi = pts.min(axis=0) - self.cfg.search_radius, pts.max(axis=0) + self.cfg.search_radius
+        box = np.all((self.cells >= lo) & (self.cells <= hi), axis=1)
+        cand = self.cells[box]
+        if cand.size == 0:
+            return out
+        d = np.min(np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2), axis=1)
+        near = d <= self.cfg.search_radius
+        cand, d = cand[near], d[near]
+        # Greedy picks never look past the nearest few hundred cells.
+        keep = min(len(d), 50 * self.cfg.count)
+        order = np.argpartition(d, keep - 1)[:keep]
+        cand = cand[order[np.argsort(d[order])]]
+        alive = np.ones(len(cand), dtype=bool)
+        n = 0
+        for i in range(len(cand)):
+            if not alive[i]:
+                continue
+            out[n] = (cand[i, 0], cand[i, 1], self.cell_radius)
+            n += 1
+            if n == self.cfg.count:
+                break
+            alive &= np.linalg.norm(cand - cand[i], axis=1) >= self.cfg.spacing
+        return out

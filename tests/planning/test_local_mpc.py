@@ -1,0 +1,219 @@
+"""Local MPC (planning.local_mpc, planning.local_mpc_paper): plans respect their constraints on
+fixed states, the modes switch where the guards say, and every failure is a safe stop plan."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from core.model import (
+    SLACK,
+    TAUT,
+    ModelParams,
+    Q,
+    U,
+    leash_speed,
+    rates,
+    tension_model,
+    world_velocity,
+)
+from core.occupancy_map import OccupancyGrid
+from planning.config import LocalMpcConfig, SafePlanConfig
+from planning.local_mpc import L_TOL, FastLocalPlanner
+from planning.local_mpc_paper import PaperLocalPlanner
+from planning.safe_plan import STATUS_OK, STATUS_SAFE_STOP, LocalPlanResult, ramp_down
+from tests.conftest import SCENARIOS
+
+PARAMS = ModelParams()
+CFG = LocalMpcConfig(deadline_s=5.0)  # no late-solve failures on a loaded test machine
+SAFE = SafePlanConfig()
+
+
+@pytest.fixture(scope="module")
+def grid() -> OccupancyGrid:
+    return OccupancyGrid.load(SCENARIOS / "paper_doorway" / "map.yaml")
+
+
+@pytest.fixture(scope="module")
+def fast() -> FastLocalPlanner:
+    return FastLocalPlanner(PARAMS, CFG, SAFE)
+
+
+def line(a: np.ndarray, b: np.ndarray, n: int = 40) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    return a + s * (b - a)
+
+
+def rk4(q: np.ndarray, u: np.ndarray, mode: int, dt: float) -> np.ndarray:
+    """One RK4 step of core.model.rates in a fixed mode (the plan's)."""
+
+    def f(s: np.ndarray) -> np.ndarray:
+        return np.array(rates(Q(*s), U(*u), mode, PARAMS), dtype=float)
+
+    k1 = f(q)
+    k2 = f(q + 0.5 * dt * k1)
+    k3 = f(q + 0.5 * dt * k2)
+    k4 = f(q + dt * k3)
+    return q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def check_plan(plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid) -> None:
+    """Every constraint of DESIGN section 4, checked with the model and the map, not the NLP."""
+    p, tol = PARAMS, 1e-4
+    assert plan.status == STATUS_OK, plan.reason
+    assert plan.is_finite()
+    n = len(plan.inputs)
+    assert plan.states.shape == (n + 1, 5) and plan.modes.shape == plan.forces.shape == (n + 1,)
+    np.testing.assert_allclose(plan.states[0, :2], q0[:2], atol=1e-6)
+    u = plan.inputs
+    assert np.all(np.abs(u[:, 0]) <= p.max_speed + tol)
+    assert np.all(np.abs(u[:, 1]) <= p.max_lateral_speed + tol)
+    assert np.all(np.abs(u[:, 2]) <= p.max_yaw_rate + tol)
+    assert np.all(np.hypot(u[:, 0], u[:, 1]) <= p.max_speed + tol)
+    l = plan.states[:, 4]
+    assert np.all(l <= p.leash_length + tol) and np.all(l >= p.min_leash - tol)
+    for k in range(1, n + 1):
+        q = plan.states[k]
+        psi = q[2] - q[3]
+        xh, yh = q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
+        # The circles are cell-sized approximations of the walls: allow one cell of the margin.
+        need = CFG.obstacles.margin - grid.resolution
+        assert grid.distance_at(q[0], q[1], blocked=True) >= p.robot_radius + need, k
+        assert grid.distance_at(xh, yh, blocked=True) >= p.person_radius + need, k
+    for k in range(n):
+        q, uk, mode, f = plan.states[k], u[k], int(plan.modes[k]), plan.forces[k]
+        qs, us = Q(*q), U(*uk)
+        v_along = float(leash_speed(qs, *world_velocity(qs.theta, us.vx, us.vy)))
+        dt = plan.times[k + 1] - plan.times[k]
+        if mode == TAUT:
+            f_mse = float(tension_model(qs, us, p))
+            assert abs(f - f_mse) <= p.sigma + 1e-3 and f >= p.f_bar - 1e-3, k
+            assert q[4] >= p.leash_length - L_TOL - tol, k  # taut means a straight leash
+            assert v_along >= -1e-3, k  # else the guard would switch to slack
+        else:
+            assert abs(f) <= 1e-3, k
+        residual = np.abs(rk4(q, uk, mode, dt) - plan.states[k + 1]).max()
+        assert residual < 1e-4, (k, residual)  # the solver's constraint tolerance
+
+
+def test_straight_run_respects_all_constraints_and_moves(grid, fast):
+    fast.reset()
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    for i in range(5):  # the first solve is cold, the others warm-started
+        plan = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.1 * i)
+        check_plan(plan, q, grid)
+        q = plan.states[1]
+    assert np.all(plan.modes == TAUT)
+    assert plan.states[-1, 0] > q[0] + 0.8  # it goes somewhere
+
+
+def test_plan_through_the_first_doorway_keeps_both_footprints_clear(grid, fast):
+    fast.reset()
+    q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
+    for i in range(8):
+        plan = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.1 * i)
+        check_plan(plan, q, grid)
+        q = plan.states[1]
+
+
+def test_moving_toward_the_person_plans_slack_knots(grid, fast):
+    """The reference says taut, but the target lies toward the person: only slack can do it."""
+    fast.reset()
+    q = np.array([5.0, 4.7, 0.0, 0.0, 1.2])
+    target = np.array([4.4, 4.7, 0.0, 0.0, 0.6])
+    plan = fast.solve(q, TAUT, line(q, target), np.ones(40), grid, t_now=0.0)
+    check_plan(plan, q, grid)
+    assert plan.modes[0] == SLACK and np.all(plan.modes == SLACK)
+    assert plan.states[-1, 4] < 1.0  # the leash went slack
+    assert plan.states[-1, 0] < q[0] - 0.3
+
+
+def test_pulling_from_slack_straightens_the_leash_then_goes_taut(grid, fast):
+    fast.reset()
+    q = np.array([5.0, 4.7, 0.0, 0.0, 0.9])
+    ref = line(q, np.array([8.0, 4.7, 0.0, 0.0, 1.2]))
+    plan = fast.solve(q, SLACK, ref, np.ones(len(ref)), grid, t_now=0.0)
+    check_plan(plan, q, grid)
+    first_taut = int(np.argmax(plan.modes == TAUT))
+    assert plan.modes[0] == SLACK and first_taut > 0 and np.all(plan.modes[first_taut:] == TAUT)
+    assert plan.states[first_taut, 4] >= PARAMS.leash_length - L_TOL  # the guard: l reached l0
+
+
+def test_start_inside_a_wall_gives_the_safe_stop_plan(grid, fast):
+    fast.reset()
+    q = np.array([8.0, 3.0, 0.0, 0.0, 1.2])  # inside the wall beside the first doorway
+    assert grid.distance_at(8.0, 3.0, blocked=True) == 0.0
+    plan = fast.solve(
+        q, TAUT, line(q, q + np.array([2.0, 0, 0, 0, 0])), np.ones(40), grid, t_now=0.0
+    )
+    assert plan.status == STATUS_SAFE_STOP and "collision" in plan.reason
+    assert plan.is_finite() and np.all(plan.inputs == 0.0)
+
+
+def test_nan_state_gives_the_safe_stop_plan(grid, fast):
+    q = np.array([4.0, np.nan, 0.0, 0.0, 1.2])
+    plan = fast.solve(q, TAUT, line(np.zeros(5), np.ones(5)), np.ones(40), grid, t_now=0.0)
+    assert plan.status == STATUS_SAFE_STOP and "non-finite" in plan.reason
+    assert plan.is_finite()
+
+
+def test_a_failed_solve_decelerates_from_the_current_input(grid):
+    planner = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0), SAFE)
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    first = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
+    assert first.status == STATUS_OK and first.inputs[0, 0] > 0.2
+    # An impossible reference (a target 50 m away in the wall) cannot be reached in 1 iteration.
+    tight = FastLocalPlanner(PARAMS, LocalMpcConfig(max_iterations=1), SAFE)
+    tight._prev = planner._prev  # the same robot, moving at the first plan's speed
+    plan = tight.solve(
+        q, TAUT, line(q, q + np.array([50.0, 0, 0, 0, 0])), np.ones(40), grid, t_now=0.05
+    )
+    assert plan.status == STATUS_SAFE_STOP and "solver failed" in plan.reason
+    assert plan.inputs[0, 0] == pytest.approx(first.inputs[0, 0])
+    dv = np.abs(np.diff(np.hypot(plan.inputs[:, 0], plan.inputs[:, 1])))
+    assert np.all(dv <= SAFE.decel * SAFE.dt + 1e-9) and np.all(plan.inputs[-1] == 0.0)
+
+
+def test_ramp_down_stops_within_the_deceleration_limits():
+    u = ramp_down(np.array([0.8, 0.2, -1.0]), SAFE)
+    speed = np.hypot(u[:, 0], u[:, 1])
+    assert speed[0] == pytest.approx(math.hypot(0.8, 0.2))
+    assert np.all(np.diff(speed) <= 1e-12)
+    assert np.all(np.abs(np.diff(speed)) <= SAFE.decel * SAFE.dt + 1e-9)
+    assert np.all(np.abs(np.diff(u[:, 2])) <= SAFE.yaw_decel * SAFE.dt + 1e-9)
+    assert np.all(u[-1] == 0.0)
+    # The direction of travel is kept while stopping (no swerve).
+    moving = speed > 0
+    np.testing.assert_allclose(u[moving, 1] / u[moving, 0], 0.25)
+
+
+def test_paper_formulation_returns_a_valid_plan_or_the_safe_stop(grid):
+    """The if-else NLP often fails (it is not smooth); whatever it returns must be usable."""
+    planner = PaperLocalPlanner(PARAMS, LocalMpcConfig(paper_max_iterations=150), SAFE)
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    plan = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
+    if plan.status == STATUS_OK:
+        check_plan(plan, q, grid)
+    else:
+        assert plan.status == STATUS_SAFE_STOP and plan.reason.startswith("solver failed")
+        assert plan.is_finite() and plan.solver.endswith("safe_stop")
+
+
+@pytest.mark.slow
+def test_the_compiled_nlp_plans_what_the_interpreted_one_does(grid, fast):
+    """jit: the NLP compiled by gcc (cached in build/mpc; ~20 s on a fresh clone)."""
+    compiled = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0, jit=True), SAFE)
+    q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
+    fast.reset()
+    a = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
+    b = compiled.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
+    check_plan(b, q, grid)
+    np.testing.assert_allclose(b.states, a.states, atol=1e-6)
+    np.testing.assert_allclose(b.inputs, a.inputs, atol=1e-6)
