@@ -15,7 +15,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions, ProcessSpec
@@ -25,12 +25,16 @@ from apps.stack import validate_sections
 from core.cli import parser, run_main
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode
+from core.node import NodeState
 from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
 from lcmtypes.estop_lcmt import estop_lcmt
 
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
+#: Each process is single-threaded by design; math libraries' worker threads (which busy-wait
+#: between calls) would otherwise compete for the few cores with the other processes.
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 DISPLAY_RATE_HZ = 1.0
 
 
@@ -67,6 +71,12 @@ class LauncherNode(MissionNode):
         alive = {n: p.poll() is None for n, p in self.children.items()}
         return {**super().status_detail(), "processes_alive": alive}
 
+    def farewell(self) -> None:
+        """The launcher's last heartbeat, sent twice: lcm-logger (lcm 1.5.3) loses the last
+        event it holds when it is stopped, and this way the lost one is a duplicate."""
+        for _ in range(2):
+            self.publish_status(NodeState.STOPPING)
+
     def engage_estop(self, why: str) -> None:
         msg = estop_lcmt()
         msg.utime = self.now_utime()
@@ -93,13 +103,18 @@ def _start(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path) -> subprocess.
         stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL,
         preexec_fn=_realtime(spec.realtime_priority),
+        env={**os.environ, **SINGLE_THREADED},
     )
 
 
-def _stop(children: dict[str, subprocess.Popen]) -> None:
+def _stop(children: dict[str, subprocess.Popen], before_drain: Callable[[], None]) -> None:
     """Stop in reverse start order (control first, the logger last so nothing is lost)."""
+    specs = {s.name: s for s in PROCESSES}
     for name in reversed(list(children)):
         proc = children[name]
+        if specs[name].drain_s > 0:
+            before_drain()
+            time.sleep(specs[name].drain_s)
         if proc.poll() is None:
             proc.terminate()
             try:
@@ -151,7 +166,7 @@ def main(argv: Sequence[str] | None) -> int:
     finally:
         node.engage_estop(node.outcome or "interrupted")
         time.sleep(0.3)  # let control hear it before it is stopped
-        _stop(children)
+        _stop(children, node.farewell)
     print()
     outcome = node.outcome or "interrupted"
     print(f"{outcome}: {node.outcome_reason or 'stopped by the user'}")

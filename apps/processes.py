@@ -7,7 +7,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from core.lcm_tools import lcm_tool
+from core.lcm_tools import lcm_tool, with_receive_buffer
 from core.services import SERVICES
 
 
@@ -30,6 +30,8 @@ class ProcessSpec:
     #: SCHED_FIFO priority where the OS allows it (0 = normal scheduling). Control's 100 Hz
     #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it.
     realtime_priority: int = 0
+    #: Wait this long before stopping it, so it still hears the others' last messages [s].
+    drain_s: float = 0.0
 
 
 def _node(module: str) -> Callable[[LaunchOptions], list[str]]:
@@ -42,7 +44,8 @@ def _node(module: str) -> Callable[[LaunchOptions], list[str]]:
 
 def _logger(o: LaunchOptions) -> list[str]:
     logged = "|".join(sorted(c for c, s in SERVICES.items() if s.logged))
-    return [lcm_tool("lcm-logger"), "-q", "-f", f"--lcm-url={o.lcm_url}", "-c", f"^({logged})$",
+    url = with_receive_buffer(o.lcm_url)
+    return [lcm_tool("lcm-logger"), "-q", "-f", f"--lcm-url={url}", "-c", f"^({logged})$",
             o.log_path]  # fmt: skip
 
 
@@ -56,7 +59,7 @@ def _simulated(o: LaunchOptions) -> bool:
 
 #: Start order matters: the logger first (no message is lost), the sim before its readers.
 PROCESSES: tuple[ProcessSpec, ...] = (
-    ProcessSpec("logger", _logger, _always),
+    ProcessSpec("logger", _logger, _always, drain_s=0.5),
     ProcessSpec("sim", _node("apps.sim"), _simulated),
     ProcessSpec("perception", _node("apps.perception"), _always),
     ProcessSpec("planning", _node("apps.planning"), _always),

@@ -21,6 +21,19 @@ def lcm_url(port: int = 7667, ttl: int = 0) -> str:
     return f"udpm://239.255.76.67:{port}?ttl={ttl}"
 
 
+#: Socket receive buffer asked of LCM [bytes]. The kernel's default (~200 KB) overflows on a
+#: burst of 150 KB depth frames next to 500 Hz state estimates, silently dropping datagrams;
+#: Linux caps the request at net.core.rmem_max.
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+
+
+def with_receive_buffer(url: str) -> str:
+    """`url` with LCM's `recv_buf_size` option, unless the user already chose one."""
+    if "recv_buf_size" in url or not url.startswith("udpm://"):
+        return url
+    return f"{url}{'&' if '?' in url else '?'}recv_buf_size={RECEIVE_BUFFER_BYTES}"
+
+
 def lcm_jar_path() -> Path:
     """`lcm.jar` inside the installed `lcm` wheel."""
     return Path(lcm.__file__).resolve().parents[1] / "share" / "java" / "lcm.jar"

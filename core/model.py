@@ -158,15 +158,19 @@ def next_mode(mode: int, l: float, v_along: float, tension: float, p: ModelParam
     return SLACK if v_along < 0.0 or tension < p.f_bar else TAUT
 
 
-def _rk4(q: np.ndarray, u: np.ndarray, mode: int, dt: float, p: ModelParams) -> np.ndarray:
-    def f(s: np.ndarray) -> np.ndarray:
-        return np.array(rates(Q(*s), U(*u), mode, p), dtype=float)
+def rk4(f: Any, x: Any, dt: Any) -> Any:
+    """One classical Runge-Kutta step of x' = f(x); numeric or symbolic alike (the MPC's
+    multiple shooting and the numeric prediction integrate the model the same way)."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
-    k1 = f(q)
-    k2 = f(q + 0.5 * dt * k1)
-    k3 = f(q + 0.5 * dt * k2)
-    k4 = f(q + dt * k3)
-    return q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+def rk4_step(q: np.ndarray, u: np.ndarray, mode: int, dt: float, p: ModelParams) -> np.ndarray:
+    """q after dt in a fixed mode (no guards)."""
+    return rk4(lambda s: np.array(rates(Q(*s), U(*u), mode, p), dtype=float), q, dt)
 
 
 def step(q: np.ndarray, u: np.ndarray, mode: int, dt: float, p: ModelParams) -> tuple:
@@ -180,7 +184,7 @@ def step(q: np.ndarray, u: np.ndarray, mode: int, dt: float, p: ModelParams) -> 
     extended = q[4] >= p.leash_length - 1e-9
     tension = float(tension_model(qs, U(*u), p)) if extended else 0.0
     mode = next_mode(mode, q[4], v_along, tension, p)
-    q_next = _rk4(q, u, mode, dt, p)
+    q_next = rk4_step(q, u, mode, dt, p)
     if mode == TAUT:
         q_next[4] = p.leash_length
     q_next[4] = min(q_next[4], p.leash_length)

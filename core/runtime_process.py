@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import lcm
 
-from core.lcm_tools import DEFAULT_LCM_URL
+from core.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
 from core.node import Node, NodeState, wall_utime
 from core.services import SERVICES
 
@@ -33,7 +33,7 @@ class ProcessRuntime:
         self, node: Node, *, lcm_url: str = DEFAULT_LCM_URL, follow_log_clock: bool = False
     ) -> None:
         self.node = node
-        self.lc = lcm.LCM(lcm_url)
+        self.lc = lcm.LCM(with_receive_buffer(lcm_url))
         self._running = False
         self.overruns = 0
         self._follow = follow_log_clock

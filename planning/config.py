@@ -50,7 +50,12 @@ class LocalMpcConfig:
     free_final_time: bool = False  # fast formulation only; the paper's is always free
     lookahead_speed: float = 0.6  # q_target is this speed x horizon ahead on the path [m/s]
     jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
-    max_iterations: int = 30  # solver iterations per schedule (fast formulation) [-]
+    max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
+    # A cold start (first solve, or after a failure) needs more: 43 iterations were measured
+    # from a slack pair short of its goal, where a 30-iteration cap failed forever. A late cold
+    # solve is not published but warm-starts the next one, so it gets its own time budget.
+    cold_max_iterations: int = 120  # [-]
+    cold_deadline_s: float = 0.3  # [s]
     defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
     deadline_s: float = 0.08  # a solve slower than this is late: safe plan [s]

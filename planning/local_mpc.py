@@ -36,7 +36,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from core.model import SLACK, TAUT, ModelParams, casadi_person, casadi_rates, casadi_tension
+from core.model import (
+    SLACK,
+    TAUT,
+    ModelParams,
+    casadi_person,
+    casadi_rates,
+    casadi_tension,
+    rk4,
+)
 from core.occupancy_map import OccupancyGrid
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.obstacles import ObstacleSelector
@@ -137,12 +145,8 @@ def build_nlp(
     horizon = t_var if free_time else p_t
     h = horizon / n
 
-    def rk4(q: ca.SX, u: ca.SX, s: ca.SX) -> ca.SX:
-        k1 = f_rates(q, u, s)
-        k2 = f_rates(q + 0.5 * h * k1, u, s)
-        k3 = f_rates(q + 0.5 * h * k2, u, s)
-        k4 = f_rates(q + h * k3, u, s)
-        return q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    def shoot(q: ca.SX, u: ca.SX, s: ca.SX) -> ca.SX:
+        return rk4(lambda x: f_rates(x, u, s), q, h)
 
     def obstacle_rows(q: ca.SX) -> list[ca.SX]:
         xh = f_person(q)
@@ -189,7 +193,7 @@ def build_nlp(
             s = ca.if_else(taut, 1.0, 0.0)
         else:
             s = p_s[k]
-        add(zs[k + 1] - ca.vertcat(rk4(q, u, s), f), 0.0, 0.0)
+        add(zs[k + 1] - ca.vertcat(shoot(q, u, s), f), 0.0, 0.0)
         if k == 0:
             add(z - ca.vertcat(p_q0, 0.0), 0.0, 0.0)
         if guard_modes:
@@ -475,11 +479,11 @@ def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool) -> dict:
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
-        "ipopt.max_iter": cfg.max_iterations,
+        "ipopt.max_iter": cfg.max_iterations if warm else cfg.cold_max_iterations,
         "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-2,
         "ipopt.acceptable_iter": 2,
-        "ipopt.max_wall_time": cfg.deadline_s,
+        "ipopt.max_wall_time": cfg.deadline_s if warm else cfg.cold_deadline_s,
     }
     if warm:
         opts.update(

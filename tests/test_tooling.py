@@ -110,3 +110,12 @@ def test_ci_runs_the_readme_test_command():
     assert "make test" in (ROOT / "README.md").read_text()
     ci = (ROOT / ".ci" / "run").read_text().strip().splitlines()
     assert ci[-1] == "make test"
+
+
+def test_receive_buffer_is_added_once():
+    from core.lcm_tools import with_receive_buffer
+
+    url = with_receive_buffer("udpm://239.255.76.67:7667?ttl=0")
+    assert url.startswith("udpm://239.255.76.67:7667?ttl=0&recv_buf_size=")
+    assert with_receive_buffer(url) == url
+    assert with_receive_buffer("udpm://239.255.76.67:7667").endswith("7667?recv_buf_size=4194304")

@@ -15,7 +15,7 @@ from core.model import (
     Q,
     U,
     leash_speed,
-    rates,
+    rk4_step,
     tension_model,
     world_velocity,
 )
@@ -44,19 +44,6 @@ def fast() -> FastLocalPlanner:
 def line(a: np.ndarray, b: np.ndarray, n: int = 40) -> np.ndarray:
     s = np.linspace(0.0, 1.0, n)[:, None]
     return a + s * (b - a)
-
-
-def rk4(q: np.ndarray, u: np.ndarray, mode: int, dt: float) -> np.ndarray:
-    """One RK4 step of core.model.rates in a fixed mode (the plan's)."""
-
-    def f(s: np.ndarray) -> np.ndarray:
-        return np.array(rates(Q(*s), U(*u), mode, PARAMS), dtype=float)
-
-    k1 = f(q)
-    k2 = f(q + 0.5 * dt * k1)
-    k3 = f(q + 0.5 * dt * k2)
-    k4 = f(q + dt * k3)
-    return q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def check_plan(plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid) -> None:
@@ -94,7 +81,7 @@ def check_plan(plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid) -> No
             assert v_along >= -1e-3, k  # else the guard would switch to slack
         else:
             assert abs(f) <= 1e-3, k
-        residual = np.abs(rk4(q, uk, mode, dt) - plan.states[k + 1]).max()
+        residual = np.abs(rk4_step(q, uk, mode, dt, PARAMS) - plan.states[k + 1]).max()
         assert residual < 1e-4, (k, residual)  # the solver's constraint tolerance
 
 
@@ -168,7 +155,7 @@ def test_a_failed_solve_decelerates_from_the_current_input(grid):
     first = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
     assert first.status == STATUS_OK and first.inputs[0, 0] > 0.2
     # An impossible reference (a target 50 m away in the wall) cannot be reached in 1 iteration.
-    tight = FastLocalPlanner(PARAMS, LocalMpcConfig(max_iterations=1), SAFE)
+    tight = FastLocalPlanner(PARAMS, LocalMpcConfig(max_iterations=1, cold_max_iterations=1), SAFE)
     tight._prev = planner._prev  # the same robot, moving at the first plan's speed
     plan = tight.solve(
         q, TAUT, line(q, q + np.array([50.0, 0, 0, 0, 0])), np.ones(40), grid, t_now=0.05
@@ -217,3 +204,23 @@ def test_the_compiled_nlp_plans_what_the_interpreted_one_does(grid, fast):
     check_plan(b, q, grid)
     np.testing.assert_allclose(b.states, a.states, atol=1e-6)
     np.testing.assert_allclose(b.inputs, a.inputs, atol=1e-6)
+
+
+def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
+    """Regression, seen in a multi-process run: the pair stopped 0.7 m short of the goal with
+    7 cm of slack; every cold solve hit a 30-iteration cap, so it stopped there for good."""
+    room = OccupancyGrid.load(SCENARIOS / "open_room" / "map.yaml")
+    xs = np.arange(2.5, 8.71, 0.25)
+    ref = np.column_stack(
+        [xs, np.full_like(xs, 4.0), *np.zeros((2, xs.size)), np.full_like(xs, 1.2)]
+    )
+    q = np.array([7.97, 3.993, 0.006, 0.063, 1.127])
+    modes = np.ones(len(ref), dtype=int)
+    capped = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0, cold_max_iterations=30), SAFE)
+    assert capped.solve(q, SLACK, ref, modes, room, t_now=0.0).status == STATUS_SAFE_STOP
+    planner = FastLocalPlanner(PARAMS, CFG, SAFE)
+    first = planner.solve(q, SLACK, ref, modes, room, t_now=0.0)
+    assert first.status == STATUS_OK, first.reason
+    assert first.states[-1, 0] > q[0] + 0.3  # it pulls on toward the goal
+    warm = planner.solve(q, SLACK, ref, modes, room, t_now=0.1)
+    assert warm.status == STATUS_OK and warm.iterations < first.iterations
