@@ -8,7 +8,9 @@ bursting. SIGINT and SIGTERM stop the loop cleanly: `on_stop` runs and a final h
 
 With `follow_log_clock`, the node's clock runs at wall speed but is offset so that it matches
 the `utime` of the first time-stamped message heard: a process fed by `lcm-logplayer` then sees
-the log's time, and its staleness checks mean what they mean live.
+the log's time, and its staleness checks mean what they mean live. Messages that arrive before
+that (e.g. `state_estimator_lcmt`, which has no `utime`, so the node stamps it on receipt) are
+not dispatched: stamped with the wall clock they would lie minutes in the log's future.
 """
 
 from __future__ import annotations
@@ -53,6 +55,8 @@ class ProcessRuntime:
     def _on_message(self, channel: str, data: bytes) -> None:
         if self._offset_utime is None:
             self._lock_clock(channel, data)
+            if self._offset_utime is None:
+                return
         self.node.dispatch(channel, data)
 
     def _lock_clock(self, channel: str, data: bytes) -> None:

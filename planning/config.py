@@ -89,6 +89,9 @@ class PlanningConfig:
     local_rate_hz: float = 10.0  # local replanning rate [Hz]
     path_republish_hz: float = 1.0  # global path re-publication rate [Hz]
     max_state_age_s: float = 0.3  # an older hybrid state is stale: safe plan [s]
+    # Stop only with the person this far inside the goal's tolerance, so that whoever judges
+    # arrival (ground truth, the person) agrees despite the tracker's few centimetres [-]
+    goal_tolerance_share: float = 0.6
     replan_distance: float = 0.8  # replan the global path when the robot strays this far [m]
     local: LocalMpcConfig = field(default_factory=LocalMpcConfig)
     safe: SafePlanConfig = field(default_factory=SafePlanConfig)

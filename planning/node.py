@@ -176,7 +176,8 @@ class PlanningNode(Node):
         assert self.goal is not None
         psi = q[2] - q[3]
         xh, yh = q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
-        return math.hypot(xh - self.goal.x, yh - self.goal.y) <= self.goal.tolerance
+        reach = self.cfg.goal_tolerance_share * self.goal.tolerance
+        return math.hypot(xh - self.goal.x, yh - self.goal.y) <= reach
 
     def _stop(
         self,

@@ -58,6 +58,7 @@ def test_a_replayed_process_follows_the_clock_of_the_log(test_lcm_url):
     lc.subscribe("global_path", lambda c, d: stamps.append(global_path_lcmt.decode(d).utime))
     echo = _spawn("echo", test_lcm_url, 3.0, "follow")
     time.sleep(1.0)
+    lc.publish("guide_goal", b"garbage before any time stamp")  # cannot set the clock: dropped
     log_t0 = 1_000_000_000  # an old log: 1000 s after the epoch
     for k in range(10):
         goal = guide_goal_lcmt()
