@@ -20,6 +20,12 @@ def private_lcm_url(offset: int = 0) -> str:
     return lcm_url(port=20000 + (os.getpid() * 4 + offset) % 40000, ttl=0)
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """In CI the real recorded data must be there: its tests may not quietly skip."""
+    if os.environ.get("CI") and not SHARED_DATA.is_dir():
+        pytest.exit(f"CI: the real data folder {SHARED_DATA} is missing", returncode=3)
+
+
 @pytest.fixture(scope="session")
 def test_lcm_url() -> str:
     return private_lcm_url()

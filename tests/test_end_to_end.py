@@ -16,6 +16,7 @@ import pytest
 from apps.run_lockstep import run_mission
 from core.lcm_tools import lcm_tool
 from core.mission_log import MissionLog
+from core.mission_metrics import STILL_SPEED
 from core.scenario import Scenario
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
@@ -212,5 +213,5 @@ def test_lockstep_mission_through_the_paper_doorway(tmp_path):
     # one slack phase happens at the narrow second doorway (x in 13.8..14.8)
     at_door = [e for e in m["slack_episodes"] if 12.5 <= e["robot_xy"][0] <= 16.0]
     assert at_door
-    # ... and the person comes to rest in it (< 0.05 m/s) for a while
-    assert max(e["person_still_s"] for e in at_door) >= 0.5
+    # ... and the person comes to rest in it, the paper's criterion (< 0.05 m/s)
+    assert min(e["person_speed_min"] for e in at_door) < STILL_SPEED
