@@ -10,6 +10,7 @@ With `--real-robot` the sim is not started: the robot publishes `state_estimator
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import subprocess
@@ -139,7 +140,7 @@ def main(argv: Sequence[str] | None) -> int:
     scenario = Scenario.load(args.scenario)
     validate_sections(scenario)
     if args.timeout is not None:
-        object.__setattr__(scenario, "timeout_s", args.timeout)
+        scenario = dataclasses.replace(scenario, timeout_s=args.timeout)
     seed = scenario.seed if args.seed is None else args.seed
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     log_path = run_dir / LOG_NAME

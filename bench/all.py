@@ -1,9 +1,11 @@
-"""`make bench`: run every benchmark module under bench/ in turn."""
+"""`make bench`: run every benchmark module under bench/ in turn, each in its own process
+(`python -m bench.NAME`), so one's state (OMPL's global RNG, worker pools) never leaks into the
+next and one failure does not stop the rest."""
 
 from __future__ import annotations
 
 import pkgutil
-import runpy
+import subprocess
 import sys
 from pathlib import Path
 
@@ -16,11 +18,8 @@ def main() -> int:
     failed = []
     for name in names:
         print(f"\n=== bench.{name} ===", flush=True)
-        try:
-            runpy.run_module(f"bench.{name}", run_name="__main__")
-        except SystemExit as exc:
-            if exc.code not in (0, None):
-                failed.append(name)
+        if subprocess.run([sys.executable, "-m", f"bench.{name}"], cwd=here.parent).returncode:
+            failed.append(name)
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
     return 1 if failed else 0

@@ -54,8 +54,10 @@ class LocalMpcConfig:
     # A cold start (first solve, or after a failure) needs more: 43 iterations were measured
     # from a slack pair short of its goal, where a 30-iteration cap failed forever. A late cold
     # solve is not published but warm-starts the next one, so it gets its own time budget.
-    cold_max_iterations: int = 120  # [-]
-    cold_deadline_s: float = 0.3  # [s]
+    # On bench.local_planning, caps of 30 / 60 / 120 gave p95 22.4 / 23.4 / 27.4 ms: the
+    # route's randomness dominates; 60 covers the 43 with margin.
+    cold_max_iterations: int = 60  # [-]
+    cold_deadline_s: float = 0.15  # [s]
     defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
     deadline_s: float = 0.08  # a solve slower than this is late: safe plan [s]
