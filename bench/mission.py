@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -59,8 +59,18 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
+    rows = []
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one, [args.scenario] * args.seeds, range(args.seeds)))
+        futures = [pool.submit(one, args.scenario, seed) for seed in range(args.seeds)]
+        for done in as_completed(futures):
+            r = done.result()
+            rows.append(r)
+            print(
+                f"[{len(rows):2d}/{args.seeds}] seed {r['seed']:2d}: {r['outcome']}, "
+                f"{r['time_to_goal_s']:.1f} s to goal, {r['wall_s']:.0f} s wall",
+                flush=True,
+            )
+    rows.sort(key=lambda r: r["seed"])
     cols = ["seed", "outcome", "time_to_goal_s", "collisions", "slack_at_door", "still_at_door_s",
             "min_clear_robot_m", "min_clear_person_m", "min_clear_leash_m", "solve_p95_ms",
             "loc_rms_cm", "track_rms_m", "wall_s", "rt_factor", "meets_target"]  # fmt: skip
