@@ -111,17 +111,24 @@ def _start(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path) -> subprocess.
 def _stop(children: dict[str, subprocess.Popen], before_drain: Callable[[], None]) -> None:
     """Stop in reverse start order (control first, the logger last so nothing is lost)."""
     specs = {s.name: s for s in PROCESSES}
-    for name in reversed(list(children)):
-        proc = children[name]
-        if specs[name].drain_s > 0:
-            before_drain()
-            time.sleep(specs[name].drain_s)
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                print(f"\n{name} ignored SIGTERM; killing it", file=sys.stderr)
+    try:
+        for name in reversed(list(children)):
+            proc = children[name]
+            if specs[name].drain_s > 0:
+                with contextlib.suppress(Exception):  # the farewell is a courtesy, the stop is not
+                    before_drain()
+                time.sleep(specs[name].drain_s)
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(STOP_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    print(f"\n{name} ignored SIGTERM; killing it", file=sys.stderr)
+                    proc.kill()
+                    proc.wait()
+    finally:  # whatever happened above, no child outlives the launcher
+        for proc in children.values():
+            if proc.poll() is None:
                 proc.kill()
                 proc.wait()
 
@@ -156,18 +163,22 @@ def main(argv: Sequence[str] | None) -> int:
         print(f"expecting from the robot and its drivers: {', '.join(ROBOT_CHANNELS)}; "
               "sending the robot gamepad_lcmt on 'interface' at 100 Hz")  # fmt: skip
     children: dict[str, subprocess.Popen] = {}
-    for spec in PROCESSES:
-        if spec.should_run(opts):
-            children[spec.name] = _start(spec, opts, run_dir)
-    peers = tuple(n for n in children if n != "logger")
-    node = LauncherNode(scenario, children, ground_truth=not args.real_robot, peers=peers)
-    runtime = ProcessRuntime(node, lcm_url=args.lcm_url)
+    node: LauncherNode | None = None
     try:
-        runtime.run(until=lambda: node.outcome is not None)
+        for spec in PROCESSES:
+            if spec.should_run(opts):
+                children[spec.name] = _start(spec, opts, run_dir)
+        peers = tuple(n for n in children if n != "logger")
+        node = LauncherNode(scenario, children, ground_truth=not args.real_robot, peers=peers)
+        runtime = ProcessRuntime(node, lcm_url=args.lcm_url)
+        runtime.run(until=lambda: node is not None and node.outcome is not None)
     finally:
-        node.engage_estop(node.outcome or "interrupted")
-        time.sleep(0.3)  # let control hear it before it is stopped
-        _stop(children, node.farewell)
+        try:
+            if node is not None:
+                node.engage_estop(node.outcome or "interrupted")
+                time.sleep(0.3)  # let control hear it before it is stopped
+        finally:
+            _stop(children, node.farewell if node is not None else lambda: None)
     print()
     outcome = node.outcome or "interrupted"
     print(f"{outcome}: {node.outcome_reason or 'stopped by the user'}")

@@ -4,6 +4,7 @@ lcm-logplayer replays of that log into fresh processes, and the full lockstep mi
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -49,9 +50,26 @@ def launched_run(tmp_path_factory) -> Path:
         timeout=180,
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert _processes_using(private_lcm_url(1)) == []  # no child outlived the launcher
     run_dir = Path(proc.stdout.strip().splitlines()[-1])
     assert run_dir.parent == runs
     return run_dir
+
+
+def _processes_using(url: str) -> list[str]:
+    """Command lines of live processes started with `url` (from /proc)."""
+    port = url.split(":")[2].split("?")[0]
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        if cmdline.parent.name == str(os.getpid()):
+            continue
+        try:
+            args = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if f":{port}?" in args:
+            found.append(args)
+    return found
 
 
 def test_launch_guides_to_the_goal_and_leaves_a_log(launched_run):
