@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
-from apps.stack import build_nodes, for_lockstep, validate_sections
+from apps.stack import build_nodes, validate_sections
 from core.cli import parser, run_main
 from core.mission import MissionNode
 from core.occupancy_map import OccupancyGrid
@@ -37,7 +37,7 @@ def run_mission(
 ) -> LockstepResult:
     validate_sections(scenario)
     mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
-    rt = LockstepRuntime([*build_nodes(for_lockstep(scenario), seed), mission], record=True)
+    rt = LockstepRuntime([*build_nodes(scenario, seed), mission], record=True)
     wall0 = time.perf_counter()
     done = lambda: mission.outcome is not None  # noqa: E731
     while not done():

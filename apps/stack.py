@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 from core.cli import UserError
 from core.node import Node
 from core.scenario import Scenario
@@ -20,19 +18,6 @@ def validate_sections(scenario: Scenario) -> None:
     for name, cls in (("sim", SimConfig), ("perception", PerceptionConfig),
                       ("planning", PlanningConfig), ("control", ControlConfig)):  # fmt: skip
         scenario.section(name, cls)
-
-
-#: In lockstep a solve takes no simulated time, so a wall-clock deadline would only make a run
-#: depend on how busy the machine is; the solvers' iteration caps still bound the work.
-LOCKSTEP_PLANNING = {"local": {"deadline_s": 1e3, "cold_deadline_s": 1e3}}
-
-
-def for_lockstep(scenario: Scenario) -> Scenario:
-    """The scenario with the MPC's wall-clock deadlines lifted (see LOCKSTEP_PLANNING)."""
-    planning = dict(scenario.sections.get("planning", {}))
-    for key, values in LOCKSTEP_PLANNING.items():
-        planning[key] = {**planning.get(key, {}), **values}
-    return dataclasses.replace(scenario, sections={**scenario.sections, "planning": planning})
 
 
 def build_nodes(scenario: Scenario, seed: int, *, with_sim: bool = True) -> list[Node]:

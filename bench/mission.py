@@ -9,6 +9,7 @@ than real time), two seeds at a time on the 2 cores.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -23,8 +24,8 @@ DOORWAY_X = (12.5, 16.0)  # robot x range of a slack phase "at the second doorwa
 TARGET_S, AIM_S = 75.0, 60.0
 
 
-def one(scenario_path: str, seed: int) -> dict:
-    scenario = Scenario.load(scenario_path)
+def one(scenario_path: str, seed: int, timeout_s: float) -> dict:
+    scenario = dataclasses.replace(Scenario.load(scenario_path), timeout_s=timeout_s)
     with tempfile.TemporaryDirectory() as tmp:
         r = run_mission(scenario, seed, Path(tmp))
     m = r.metrics
@@ -58,10 +59,13 @@ def main() -> None:
     ap.add_argument("--scenario", default="scenarios/paper_doorway/scenario.yaml")
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--timeout", type=float, default=80.0, help="simulated s; > 75 s misses the target anyway"
+    )
     args = ap.parse_args()
     rows = []
     with ProcessPoolExecutor(args.workers) as pool:
-        futures = [pool.submit(one, args.scenario, seed) for seed in range(args.seeds)]
+        futures = [pool.submit(one, args.scenario, s, args.timeout) for s in range(args.seeds)]
         for done in as_completed(futures):
             r = done.result()
             rows.append(r)
