@@ -1,7 +1,7 @@
 """The guided mission on many seeds (issue 7's target): on `paper_doorway`, the person must reach
 the goal with no collision of robot or person, with a slack phase at the narrow doorway, in
 <= 75 s (aim 60 s), on every one of 20 seeds. Runs in the lockstep runtime (deterministic, faster
-than real time), two seeds at a time on the 2 cores.
+than real time), two seeds at a time on the 2 cores, each in a fresh process.
 
     python -m bench.mission [--seeds 20] [--scenario S] [--workers 2]
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import multiprocessing
 import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -64,7 +65,11 @@ def main() -> None:
     )
     args = ap.parse_args()
     rows = []
-    with ProcessPoolExecutor(args.workers) as pool:
+    # One fresh process per mission, as `python -m apps.run_lockstep` runs one: missions run one
+    # after another in the same process were seen to time out (state carried between missions
+    # is an open issue, see the README), and OMPL's process-global RNG depends on earlier calls.
+    fresh = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(args.workers, mp_context=fresh, max_tasks_per_child=1) as pool:
         futures = [pool.submit(one, args.scenario, s, args.timeout) for s in range(args.seeds)]
         for done in as_completed(futures):
             r = done.result()

@@ -14,7 +14,6 @@ import lcm
 import numpy as np
 import pytest
 
-from apps.run_lockstep import run_mission
 from core.lcm_tools import lcm_tool
 from core.mission_log import MissionLog
 from core.mission_metrics import STILL_SPEED
@@ -222,10 +221,16 @@ def test_replay_into_a_fresh_planning_process_needs_no_sim(tmp_path):
 
 
 def test_lockstep_mission_through_the_paper_doorway(tmp_path):
-    scenario = Scenario.load(SCENARIOS / "paper_doorway")
-    result = run_mission(scenario, 0, tmp_path)
-    m = result.metrics
-    assert result.outcome == "success", result.reason
+    """As a user runs it: `python -m apps.run_lockstep`, in a process of its own (missions run
+    one after another in one process were seen to degrade; see the README's open issues)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "apps.run_lockstep", "--scenario", str(SCENARIOS / "paper_doorway"),
+         "--seed", "0", "--runs-dir", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    run_dir = Path(proc.stdout.strip().splitlines()[-1])
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
     assert m["robot_collisions"] == 0 and m["person_collisions"] == 0
     assert len(m["slack_episodes"]) >= 1
     # one slack phase happens at the narrow second doorway (x in 13.8..14.8)
