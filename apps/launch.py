@@ -16,7 +16,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions, ProcessSpec
@@ -26,7 +26,6 @@ from apps.stack import validate_sections
 from core.cli import parser, run_main
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode
-from core.node import NodeState
 from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
@@ -72,12 +71,6 @@ class LauncherNode(MissionNode):
         alive = {n: p.poll() is None for n, p in self.children.items()}
         return {**super().status_detail(), "processes_alive": alive}
 
-    def farewell(self) -> None:
-        """The launcher's last heartbeat, sent twice: lcm-logger (lcm 1.5.3) loses the last
-        event it holds when it is stopped, and this way the lost one is a duplicate."""
-        for _ in range(2):
-            self.publish_status(NodeState.STOPPING)
-
     def engage_estop(self, why: str) -> None:
         msg = estop_lcmt()
         msg.utime = self.now_utime()
@@ -108,16 +101,13 @@ def _start(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path) -> subprocess.
     )
 
 
-def _stop(children: dict[str, subprocess.Popen], before_drain: Callable[[], None]) -> None:
+def _stop(children: dict[str, subprocess.Popen]) -> None:
     """Stop in reverse start order (control first, the logger last so nothing is lost)."""
     specs = {s.name: s for s in PROCESSES}
     try:
         for name in reversed(list(children)):
             proc = children[name]
-            if specs[name].drain_s > 0:
-                with contextlib.suppress(Exception):  # the farewell is a courtesy, the stop is not
-                    before_drain()
-                time.sleep(specs[name].drain_s)
+            time.sleep(specs[name].drain_s)
             if proc.poll() is None:
                 proc.terminate()
                 try:
@@ -178,7 +168,7 @@ def main(argv: Sequence[str] | None) -> int:
                 node.engage_estop(node.outcome or "interrupted")
                 time.sleep(0.3)  # let control hear it before it is stopped
         finally:
-            _stop(children, node.farewell if node is not None else lambda: None)
+            _stop(children)
     print()
     outcome = node.outcome or "interrupted"
     print(f"{outcome}: {node.outcome_reason or 'stopped by the user'}")

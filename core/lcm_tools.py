@@ -40,8 +40,10 @@ def lcm_jar_path() -> Path:
 
 
 def lcm_tool(name: str) -> str:
-    """Absolute path of an LCM command-line tool (`lcm-logger`, ...) next to this interpreter."""
-    return os.path.join(os.path.dirname(sys.executable), name)
+    """Absolute path of an LCM tool's own executable (`lcm-logger`, ...). Not the `.venv/bin`
+    entry point: that is a Python wrapper running the tool as a child, and a signal sent to it
+    (the launcher's SIGTERM) never reaches the tool, which then outlives the run."""
+    return os.path.realpath(os.path.join(lcm.LCM_BIN_DIR, name))
 
 
 if __name__ == "__main__":
