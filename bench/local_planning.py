@@ -22,7 +22,7 @@ import numpy as np
 
 from bench.common import print_table, stats_ms, write_json
 from core.cli import parser, run_main
-from core.model import TAUT, step
+from core.model import TAUT, Q, person_position, step
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from planning.config import PlanningConfig
@@ -52,11 +52,8 @@ def closed_loop(
     t = 0.0
     reached = False
     while t < max_time:
-        psi = q[2] - q[3]
-        if (
-            math.hypot(q[0] - q[4] * math.cos(psi) - goal.x, q[1] - q[4] * math.sin(psi) - goal.y)
-            <= goal.tolerance
-        ):
+        xh, yh = person_position(Q(*q))
+        if math.hypot(xh - goal.x, yh - goal.y) <= goal.tolerance:
             reached = True
             break
         plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=t)

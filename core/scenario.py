@@ -27,7 +27,7 @@ from typing import TypeVar
 import numpy as np
 
 from core.config import ConfigError, from_dict, load_yaml
-from core.model import ModelParams
+from core.model import ModelParams, Q, person_position
 
 T = TypeVar("T")
 
@@ -135,6 +135,4 @@ class Scenario:
         return np.array([s.x, s.y, s.theta, phi, l])
 
     def person_start_xy(self) -> tuple[float, float]:
-        q = self.initial_q()
-        psi = q[2] - q[3]
-        return q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
+        return person_position(Q(*self.initial_q()))

@@ -54,7 +54,7 @@ from ompl import geometric as og
 from ompl import util as ou
 from scipy import ndimage
 
-from core.model import SLACK, TAUT, ModelParams
+from core.model import SLACK, TAUT, ModelParams, Q, person_position
 from core.occupancy_map import OccupancyGrid
 from planning.footprint import Footprint
 
@@ -149,8 +149,8 @@ def wrap(a: float) -> float:
 
 def person_pose(q: np.ndarray) -> tuple[float, float, float]:
     """(x_h, y_h, psi) of a configuration q = (x, y, theta, phi, l)."""
-    psi = float(q[2] - q[3])
-    return float(q[0] - q[4] * math.cos(psi)), float(q[1] - q[4] * math.sin(psi)), psi
+    xh, yh = person_position(Q(*q))
+    return float(xh), float(yh), float(q[2] - q[3])
 
 
 def endpoint_problem(fp: Footprint, q: np.ndarray, what: str) -> str:

@@ -40,10 +40,14 @@ from core.model import (
     SLACK,
     TAUT,
     ModelParams,
+    Q,
     casadi_person,
     casadi_rates,
     casadi_tension,
+    leash_speed,
+    person_position,
     rk4,
+    world_velocity,
 )
 from core.occupancy_map import OccupancyGrid
 from planning.config import LocalMpcConfig, SafePlanConfig
@@ -181,9 +185,7 @@ def build_nlp(
         z, u, f = zs[k], us[k], fs[k]
         q = z[:NX]
         f_mse = f_tension(q, u)
-        ex, ey = ca.cos(q[2] - q[3]), ca.sin(q[2] - q[3])
-        c, sn = ca.cos(q[2]), ca.sin(q[2])
-        v_along = (c * u[0] - sn * u[1]) * ex + (sn * u[0] + c * u[1]) * ey
+        v_along = leash_speed(Q(*ca.vertsplit(q)), *world_velocity(q[2], u[0], u[1]))
         if guard_modes:
             # The paper's mode logic: taut iff the leash is at full length, the robot is not
             # moving toward the person and the modelled tension reaches F_bar.
@@ -355,10 +357,7 @@ class MpcBase:
     ) -> np.ndarray:
         """The parameter vector; obstacles are picked near the guessed robot/person paths."""
         states = self._unpack(guess, schedule, horizon)[0]
-        ex, ey = np.cos(states[:, 2] - states[:, 3]), np.sin(states[:, 2] - states[:, 3])
-        person = np.column_stack(
-            [states[:, 0] - states[:, 4] * ex, states[:, 1] - states[:, 4] * ey]
-        )
+        person = np.column_stack(person_position(Q(*states.T)))
         assert self._selector is not None
         obs_r = self._selector.select(np.vstack([states[:, :2], target[None, :2]]))
         obs_h = self._selector.select(person)
@@ -434,8 +433,7 @@ class MpcBase:
         return self._prev.inputs[max(k, 0)].copy()
 
     def _start_collision(self, q: np.ndarray, grid: OccupancyGrid) -> str | None:
-        psi = q[2] - q[3]
-        xh, yh = q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
+        xh, yh = person_position(Q(*q))
         if float(grid.distance_at(q[0], q[1], blocked=True)) < self.params.robot_radius:
             return "start invalid: robot footprint in collision"
         if float(grid.distance_at(xh, yh, blocked=True)) < self.params.person_radius:
@@ -566,8 +564,7 @@ class FastLocalPlanner(MpcBase):
             return s
 
         l0 = self.params.leash_length
-        psi = q[2] - q[3]
-        person = q[:2] - q[4] * np.array([math.cos(psi), math.sin(psi)])
+        person = np.array(person_position(Q(*q)))
         toward = np.linalg.norm(target[:2] - person) < l0 - L_TOL
         cands = [np.full(n, float(SLACK))] if toward else []
         cands.append(fix(self._defer_slack(knot_modes, mode)))

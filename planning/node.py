@@ -17,7 +17,7 @@ from collections import deque
 
 import numpy as np
 
-from core.model import TAUT, ModelParams
+from core.model import TAUT, ModelParams, Q, person_position
 from core.node import Node, NodeState
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
@@ -174,8 +174,7 @@ class PlanningNode(Node):
 
     def _goal_reached(self, q: np.ndarray) -> bool:
         assert self.goal is not None
-        psi = q[2] - q[3]
-        xh, yh = q[0] - q[4] * math.cos(psi), q[1] - q[4] * math.sin(psi)
+        xh, yh = person_position(Q(*q))
         reach = self.cfg.goal_tolerance_share * self.goal.tolerance
         return math.hypot(xh - self.goal.x, yh - self.goal.y) <= reach
 
