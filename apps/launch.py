@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
 import os
 import subprocess
 import sys
@@ -176,11 +175,9 @@ def main(argv: Sequence[str] | None) -> int:
         print(f"no log was recorded (see {run_dir}/logger.log)", file=sys.stderr)
         print(run_dir)
         return 1
-    metrics = write_report(log_path, run_dir, scenario.model, OccupancyGrid.load(scenario.map_path))
-    metrics.update(
-        {"outcome": outcome, "outcome_reason": node.outcome_reason, "runtime": "processes"}
-    )
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    run_info = {"outcome": outcome, "outcome_reason": node.outcome_reason, "runtime": "processes"}
+    grid = OccupancyGrid.load(scenario.map_path)
+    metrics = write_report(log_path, run_dir, scenario.model, grid, run_info)
     for line in summary_lines(metrics):
         print(line)
     print(run_dir)

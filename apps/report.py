@@ -28,9 +28,14 @@ def new_run_dir(scenario_name: str, seed: int, root: Path = RUNS_DIR) -> Path:
 
 
 def write_report(
-    log_path: Path, out_dir: Path, params: ModelParams, grid: OccupancyGrid | None = None
+    log_path: Path,
+    out_dir: Path,
+    params: ModelParams,
+    grid: OccupancyGrid | None = None,
+    run_info: dict | None = None,
 ) -> dict:
-    """metrics.json, trajectories.png and tension_speed.png in `out_dir`; returns the metrics."""
+    """metrics.json, trajectories.png and tension_speed.png in `out_dir`; returns the metrics.
+    `run_info` (outcome, runtime, ...) is what the log alone cannot tell; it joins the metrics."""
     log = MissionLog.load(log_path, channels=_REPORT_CHANNELS)
     metrics = compute_metrics(log, params, grid)
     grid = mission_map(log, grid)
@@ -40,6 +45,7 @@ def write_report(
             plots.append(plot_trajectories(log, grid, params, out_dir / "trajectories.png"))
         plots.append(plot_tension_speed(log, params, out_dir / "tension_speed.png"))
     metrics["plots"] = [str(p) for p in plots]
+    metrics.update(run_info or {})
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     return metrics
 

@@ -49,15 +49,16 @@ def run_mission(
     assert rt.recorded is not None
     rt.recorded = [m for m in rt.recorded if SERVICES[m[1]].logged]
     rt.write_log(run_dir / LOG_NAME)
-    metrics = write_report(
-        run_dir / LOG_NAME, run_dir, scenario.model, OccupancyGrid.load(scenario.map_path)
-    )
-    metrics.update(
-        {"outcome": mission.outcome, "outcome_reason": mission.outcome_reason,
-         "runtime": "lockstep", "seed": seed, "wall_time_s": wall,
-         "realtime_factor": mission.progress.elapsed_s / wall if wall > 0 else None}
-    )  # fmt: skip
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    run_info = {
+        "outcome": mission.outcome,
+        "outcome_reason": mission.outcome_reason,
+        "runtime": "lockstep",
+        "seed": seed,
+        "wall_time_s": wall,
+        "realtime_factor": mission.progress.elapsed_s / wall if wall > 0 else None,
+    }
+    grid = OccupancyGrid.load(scenario.map_path)
+    metrics = write_report(run_dir / LOG_NAME, run_dir, scenario.model, grid, run_info)
     return LockstepResult(
         mission.outcome, mission.outcome_reason, run_dir, metrics, wall, mission.progress.elapsed_s
     )

@@ -59,10 +59,6 @@ class ChannelHealth:
         lo, hi = FREQ_TOLERANCE
         return lo * self.service.rate_hz <= self.measured_rate_hz() <= hi * self.service.rate_hz
 
-    def ok(self, now_utime: int) -> bool:
-        """Alive and valid: what a consumer needs before acting on the channel."""
-        return self.alive(now_utime) and self.valid
-
     def summary(self, now_utime: int) -> dict:
         return {
             "alive": self.alive(now_utime),

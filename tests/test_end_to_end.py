@@ -18,6 +18,7 @@ from core.lcm_tools import lcm_tool
 from core.mission_log import MissionLog
 from core.mission_metrics import STILL_SPEED
 from core.scenario import Scenario
+from core.services import SERVICES
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
 pytestmark = pytest.mark.slow
@@ -102,8 +103,6 @@ def _collect(url: str, channels: list[str], fn, timeout_s: float) -> dict[str, l
     """Listen on `url` while `fn()` runs (it returns a Popen to wait for)."""
     lc = lcm.LCM(url)
     got: dict[str, list] = {c: [] for c in channels}
-    from core.services import SERVICES
-
     for c in channels:
         lc.subscribe(c, lambda ch, d: got[ch].append(SERVICES[ch].msg_type.decode(d)))
     player = fn()
