@@ -6,13 +6,13 @@ localization and tracking errors against the simulator's ground truth."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 
 from core.mission_log import MissionLog
 from core.model import SLACK, ModelParams
 from core.occupancy_map import OccupancyGrid
+from core.se2 import wrap_angle
 
 MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
 LEASH_SAMPLES = 12  # points checked along the leash for its clearance
@@ -148,7 +148,7 @@ def _pose_error(log: MissionLog, gt: dict) -> dict:
     gx, gy = _interp_xy(gt["t"], gt["robot_x"], gt["robot_y"], pose["t"])
     gth = np.interp(pose["t"], gt["t"], np.unwrap(gt["robot_theta"]))
     pos = np.hypot(pose["x"] - gx, pose["y"] - gy)
-    ang = np.abs((pose["theta"] - gth + math.pi) % (2 * math.pi) - math.pi)
+    ang = np.abs(wrap_angle(pose["theta"] - gth))
     return {
         "position_rms_m": float(np.sqrt(np.mean(pos[ok] ** 2))) if ok.any() else None,
         "position_max_m": float(pos[ok].max()) if ok.any() else None,

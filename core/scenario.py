@@ -28,6 +28,7 @@ import numpy as np
 
 from core.config import ConfigError, from_dict, load_yaml
 from core.model import ModelParams, Q, person_position
+from core.se2 import wrap_angle
 
 T = TypeVar("T")
 
@@ -131,7 +132,7 @@ class Scenario:
             phi = p.phi
         if l > self.model.leash_length + 1e-6:
             raise ConfigError(f"{self.path}: person: {l:.2f} m from the robot exceeds the leash")
-        phi = (phi + math.pi) % (2 * math.pi) - math.pi
+        phi = wrap_angle(phi)
         return np.array([s.x, s.y, s.theta, phi, l])
 
     def person_start_xy(self) -> tuple[float, float]:

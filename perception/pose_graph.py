@@ -14,6 +14,8 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
+from core.se2 import wrap_angle
+
 
 class PoseGraph:
     def __init__(self) -> None:
@@ -59,7 +61,7 @@ class PoseGraph:
         ly = -si * d[:, 0] + ci * d[:, 1] - z[:, 1]
         ex = cz * lx + sz * ly
         ey = -sz * lx + cz * ly
-        eth = (x[j, 2] - x[i, 2] - z[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        eth = wrap_angle(x[j, 2] - x[i, 2] - z[:, 2])
         return np.column_stack((ex, ey, eth)), (ci, si, cz, sz, d)
 
     def optimize(self, iterations: int = 10, kernel: float = 3.0) -> float:
@@ -127,7 +129,7 @@ class PoseGraph:
             if not np.all(np.isfinite(dx)):
                 break
             x += dx
-            x[:, 2] = (x[:, 2] + np.pi) % (2 * np.pi) - np.pi
+            x[:, 2] = wrap_angle(x[:, 2])
             if np.abs(dx).max() < 1e-5:
                 break
         self.poses = x

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from core.se2 import wrap_angle
+
 Pose = tuple[float, float, float]
 
 
@@ -159,12 +161,12 @@ class LikelihoodField:
             g = (wj.T @ d) * information_scale
             h = h_scan.copy()
             if prior is not None and prior_information is not None:
-                e = np.array([x - prior[0], y - prior[1], _wrap(th - prior[2])])
+                e = np.array([x - prior[0], y - prior[1], wrap_angle(th - prior[2])])
                 h += prior_information
                 g += prior_information @ e
             h += np.eye(3) * 1e-9  # keeps an empty scan's system solvable
             step = -np.linalg.solve(h, g)
-            x, y, th = x + step[0], y + step[1], _wrap(th + step[2])
+            x, y, th = x + step[0], y + step[1], wrap_angle(th + step[2])
             if abs(step[0]) + abs(step[1]) < 1e-4 and abs(step[2]) < 1e-4:
                 break
         c, s = math.cos(th), math.sin(th)
@@ -240,7 +242,7 @@ class LikelihoodField:
             pose = (
                 center[0] + dj[t] * res,
                 center[1] + di[t] * res,
-                float(_wrap(thetas[a])),
+                float(wrap_angle(thetas[a])),
             )
             out.append((pose, float(best_s[a] / len(pts_body))))
             if len(out) >= candidates:
@@ -265,7 +267,3 @@ def scan_to_points(
     r, ang = r[ok], ang[ok]
     # The mount's yaw is already in `ang`; its translation shifts every point.
     return np.column_stack((r * np.cos(ang) + offset[0], r * np.sin(ang) + offset[1]))
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -56,6 +56,7 @@ from scipy import ndimage
 
 from core.model import SLACK, TAUT, ModelParams, Q, person_position
 from core.occupancy_map import OccupancyGrid
+from core.se2 import wrap_angle
 from planning.footprint import Footprint
 
 STATUS_OK = 0
@@ -397,7 +398,7 @@ def to_waypoints(samples: list[tuple]) -> tuple[np.ndarray, np.ndarray, float]:
     theta[:-1][moving] = travel[moving]
     if len(theta) > 1 and modes[-2] == TAUT and step_len[-1] > 1e-9:
         theta[-1] = travel[-1]
-    phi = (theta - psi + np.pi) % (2 * np.pi) - np.pi
+    phi = wrap_angle(theta - psi)
     q = np.column_stack([r[:, 0], r[:, 1], theta, phi, ell])
     return q, modes, float(step_len.sum())
 

@@ -50,6 +50,7 @@ from core.model import (
     world_velocity,
 )
 from core.occupancy_map import OccupancyGrid
+from core.se2 import wrap_angle
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
@@ -64,7 +65,7 @@ CACHE_DIR = Path(__file__).resolve().parents[1] / "build" / "mpc"  # compiled NL
 
 def wrap_near(angle: float, ref: float) -> float:
     """`angle` shifted by a multiple of 2 pi to lie within pi of `ref`."""
-    return ref + (angle - ref + math.pi) % (2 * math.pi) - math.pi
+    return ref + wrap_angle(angle - ref)
 
 
 @dataclass
