@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from core.mission_metrics import summary_stats
+
 OUT_DIR = Path(__file__).resolve().parent / "out"
 
 
@@ -35,17 +37,8 @@ def machine() -> dict:
 
 def stats_ms(samples_s: Sequence[float]) -> dict:
     """p50 / p95 / p99 / max / mean of durations given in seconds, reported in ms."""
-    a = np.asarray(samples_s, dtype=float) * 1e3
-    if a.size == 0:
-        return {"n": 0}
-    return {
-        "n": int(a.size),
-        "p50_ms": float(np.percentile(a, 50)),
-        "p95_ms": float(np.percentile(a, 95)),
-        "p99_ms": float(np.percentile(a, 99)),
-        "max_ms": float(a.max()),
-        "mean_ms": float(a.mean()),
-    }
+    stats = summary_stats(np.asarray(samples_s, dtype=float) * 1e3)
+    return {k if k == "n" else f"{k}_ms": v for k, v in stats.items()}
 
 
 def time_calls(fn: Callable[[], object], repeats: int, warmup: int = 3) -> list[float]:

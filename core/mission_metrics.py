@@ -19,7 +19,9 @@ LEASH_SAMPLES = 12  # points checked along the leash for its clearance
 STILL_SPEED = 0.05  # the paper's "standing still" during a slack phase [m/s]
 
 
-def _stats(a: np.ndarray) -> dict:
+def summary_stats(a: np.ndarray) -> dict:
+    """n, mean, p50, p95, p99 and max of the finite values of `a` (just n when there are none);
+    the one summary used by metrics.json and the benchmarks."""
     a = np.asarray(a, dtype=float)
     a = a[np.isfinite(a)]
     if a.size == 0:
@@ -98,7 +100,7 @@ def compute_metrics(
             }
             for i, j in slack
         ]
-        out["person_speed"] = _stats(speed)
+        out["person_speed"] = summary_stats(speed)
         if grid is not None:
             out["min_clearance_m"] = _clearances(grid, gt, params)
     else:
@@ -106,7 +108,7 @@ def compute_metrics(
         out["note"] = "no sim_ground_truth or guide_goal in the log: outcome metrics need both"
     plans = log.series("local_plan", "solve_time_ms", "status")
     if plans["t"].size:
-        out["local_solve_time_ms"] = _stats(plans["solve_time_ms"])
+        out["local_solve_time_ms"] = summary_stats(plans["solve_time_ms"])
         out["local_plan_rate_hz"] = _rate(plans["t"])
         out["local_plan_status_counts"] = {
             str(int(s)): int((plans["status"] == s).sum()) for s in np.unique(plans["status"])
@@ -114,8 +116,8 @@ def compute_metrics(
     cmd_t = np.array(log.log_utimes.get("interface", []), dtype=float) * 1e-6
     if cmd_t.size > 2:
         period = np.diff(cmd_t) * 1e3
-        out["control_period_ms"] = _stats(period)
-        out["control_jitter_ms"] = _stats(np.abs(period - 10.0))
+        out["control_period_ms"] = summary_stats(period)
+        out["control_jitter_ms"] = summary_stats(np.abs(period - 10.0))
     if t.size:
         out["localization_error"] = _pose_error(log, gt)
         out["tracking_error"] = _tracking_error(log, gt)
