@@ -4,7 +4,9 @@ tasks in its constructor; a runtime drives it.
 Two runtimes exist: `core.runtime_process.ProcessRuntime` (one node per OS process, real LCM,
 wall clock) and `core.runtime_lockstep.LockstepRuntime` (all nodes in one process on a
 simulated clock). Nodes never read the wall clock themselves; they call `self.now_utime()`, so
-the same node is deterministic in lockstep and real-time on LCM.
+the same node is deterministic in lockstep and real-time on LCM. `self.realtime` says which:
+work budgets that may be wall-clock deadlines in real time must be iteration counts in
+lockstep, where a solve takes no simulated time and the machine's load must not matter.
 
 Message decoding, the non-finite check, counters and the heartbeat live here, so that both
 runtimes treat bad input identically: a message that fails to decode or carries NaN/inf is
@@ -41,7 +43,10 @@ class NodeState:
 
 
 class Bus(Protocol):
-    """What a runtime offers a node: a clock and a way to send encoded messages."""
+    """What a runtime offers a node: a clock, a way to send encoded messages, and whether the
+    clock is the wall clock (True: multi-process, real time) or simulated (False: lockstep)."""
+
+    realtime: bool
 
     def now_utime(self) -> int: ...
 
@@ -174,6 +179,12 @@ class Node:
         if self._bus is None:
             raise RuntimeError(f"node {self.name} is not attached to a runtime")
         return self._bus.now_utime()
+
+    @property
+    def realtime(self) -> bool:
+        """True when the node runs against the wall clock (`ProcessRuntime`); False in lockstep
+        and before it is attached, so budgets default to the deterministic kind."""
+        return self._bus is not None and self._bus.realtime
 
     def now(self) -> float:
         """Current time in seconds on the runtime's clock."""

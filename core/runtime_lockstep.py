@@ -20,6 +20,8 @@ from core.node import Node, NodeState
 
 
 class LockstepRuntime:
+    realtime = False  # a simulated clock: nodes budget their work in iterations, not seconds
+
     def __init__(self, nodes: Iterable[Node], *, start_utime: int = 0, record: bool = False):
         self.nodes = list(nodes)
         names = [n.name for n in self.nodes]

@@ -31,6 +31,8 @@ MAX_MESSAGES_PER_WAKE = 200  # bound message handling so timers are never starve
 
 
 class ProcessRuntime:
+    realtime = True  # the wall clock: nodes may also hold their work to deadlines
+
     def __init__(
         self, node: Node, *, lcm_url: str = DEFAULT_LCM_URL, follow_log_clock: bool = False
     ) -> None:

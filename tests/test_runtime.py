@@ -11,6 +11,7 @@ import lcm
 
 from core.node import Node
 from core.runtime_lockstep import LockstepRuntime
+from core.runtime_process import ProcessRuntime
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
@@ -131,3 +132,12 @@ def test_lockstep_log_is_a_real_lcm_event_log(tmp_path):
     rt.write_log(path)
     events = list(lcm.EventLog(str(path), "r"))
     assert [(e.timestamp, e.channel, e.data) for e in events] == rt.recorded
+
+
+def test_nodes_know_whether_their_clock_is_real_time(test_lcm_url):
+    """Lockstep (simulated clock) budgets work in iterations; a process may use deadlines."""
+    detached, stepped, live = Echoer(), Echoer(), Echoer()
+    assert not detached.realtime  # before attachment: the deterministic kind
+    LockstepRuntime([stepped])
+    ProcessRuntime(live, lcm_url=test_lcm_url)
+    assert not stepped.realtime and live.realtime
