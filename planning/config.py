@@ -27,6 +27,9 @@ class MpcWeights:
     s_force: float = 0.005  # S_F [1/N]
     s_slack: float = 0.2  # S_l, per metre of slack leash per knot [1/m]
     s_dforce: float = 1e-4  # S_dF [1/N^2]
+    # Robot position vs the global plan's, at every knot k = 1..N-1 (the time-parameterised
+    # reference; q_terminal weighs knot N) [1/m^2]
+    track: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -37,32 +40,39 @@ class ObstacleConfig:
     search_radius: float = 2.0  # consider cells within this of the predicted path [m]
     spacing: float = 0.3  # chosen circles are at least this far apart [m]
     margin: float = 0.05  # d, clearance beyond both radii [m]
+    # Exact penalty on the soft constraints' slack (per metre, per knot): far above the
+    # constraints' multipliers, so no slack is used while a clear plan exists; a plan using
+    # more slack than `margin` touches an obstacle and is rejected [1/m]
+    penalty: float = 500.0
 
 
 @dataclass(frozen=True)
 class LocalMpcConfig:
-    """Horizon, solver budget and weights shared by both formulations."""
+    """Horizon, solver budget and weights shared by both formulations. Budgets are iteration
+    counts; the `*deadline_s` wall-clock limits apply in real-time (multi-process) mode only."""
 
     knots: int = 15  # N intervals (dt = horizon / N) [-]
     horizon_s: float = 2.5  # nominal horizon; the fixed one when free_final_time is off [s]
     min_horizon_s: float = 1.0  # free final time bounds [s]
     max_horizon_s: float = 4.0  # [s]
     free_final_time: bool = False  # fast formulation only; the paper's is always free
-    lookahead_speed: float = 0.6  # q_target is this speed x horizon ahead on the path [m/s]
+    # A global plan without time stamps is followed at this speed along its arc length [m/s]
+    reference_speed: float = 0.6
     jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
-    # A cold start (first solve, or after a failure) needs more: 43 iterations were measured
-    # from a slack pair short of its goal, where a 30-iteration cap failed forever. A late cold
+    # A cold start (first solve, or after a failure) needs more: with the input-rate bounds,
+    # 37 iterations from a slack pair short of its goal and 64 to back a taut robot up
+    # toward its person were measured (a 30-iteration cap once failed forever). A late cold
     # solve is not published but warm-starts the next one, so it gets its own time budget.
-    # On bench.local_planning, caps of 30 / 60 / 120 gave p95 22.4 / 23.4 / 27.4 ms: the
-    # route's randomness dominates; 60 covers the 43 with margin.
-    cold_max_iterations: int = 60  # [-]
+    cold_max_iterations: int = 100  # [-]
     cold_deadline_s: float = 0.15  # [s]
     defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
-    deadline_s: float = 0.08  # a solve slower than this is late: safe plan [s]
-    paper_max_iterations: int = 300  # the paper-faithful formulation's budget [-]
-    paper_deadline_s: float = 5.0  # [s]
+    deadline_s: float = 0.08  # real time only: a slower solve is late, safe plan [s]
+    # The paper-faithful formulation (bonmin branch and bound over the modes): its budgets
+    paper_max_iterations: int = 3000  # IPOPT iterations per node (300 left roots unsolved) [-]
+    paper_node_limit: int = 200  # branch-and-bound nodes [-]
+    paper_deadline_s: float = 5.0  # real time only [s]
     weights: MpcWeights = field(default_factory=MpcWeights)
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
 

@@ -30,23 +30,27 @@ import shutil
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from control.config import ControlConfig
 from core.model import (
     SLACK,
     TAUT,
     ModelParams,
     Q,
+    U,
     casadi_person,
     casadi_rates,
     casadi_tension,
     leash_speed,
     person_position,
     rk4,
+    rk4_step,
+    tension_model,
     world_velocity,
 )
 from core.occupancy_map import OccupancyGrid
@@ -56,8 +60,6 @@ from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 
 NX, NU = 5, 3
-NZ = NX + 1  # stage state z_k = (q_k, F_{k-1})
-NW = NZ + NU + 1  # per stage: z_k, u_k, F_k
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
 CACHE_DIR = Path(__file__).resolve().parents[1] / "build" / "mpc"  # compiled NLPs (jit)
@@ -68,14 +70,69 @@ def wrap_near(angle: float, ref: float) -> float:
     return ref + wrap_angle(angle - ref)
 
 
+@dataclass(frozen=True)
+class Layout:
+    """Where each quantity sits in w = [w_0, ..., w_{N-1}, z_N, e_N, (t)]: stage k is
+    w_k = [z_k, u_k, F_k, e_k, (s_k)], z_k = (q_k, F_{k-1}, u_{k-1}). Carrying the previous
+    tension and input in the stage state keeps the S_dF term and the input-rate bounds
+    stage-local (what a structure-exploiting solver needs)."""
+
+    knots: int
+    integer_modes: bool
+    free_time: bool
+    Q, F_PREV, U_PREV, U, F, E = 0, 5, 6, 9, 12, 13  # offsets within a stage
+    NZ = 9  # stage state z_k
+    NE = 2  # obstacle slacks (robot, person)
+
+    @property
+    def stage(self) -> int:
+        return self.U + NU + 1 + self.NE + (1 if self.integer_modes else 0)
+
+    @property
+    def terminal(self) -> int:
+        """Offset of z_N."""
+        return self.knots * self.stage
+
+    @property
+    def size(self) -> int:
+        return self.terminal + self.NZ + self.NE + (1 if self.free_time else 0)
+
+    def stage_index(self, offset: int) -> np.ndarray:
+        """Indices of one per-stage quantity in every stage k = 0..N-1."""
+        return np.arange(self.knots) * self.stage + offset
+
+
 @dataclass
 class _Nlp:
-    solver: ca.Function
+    """One NLP's expressions and bounds; solvers for it are made per option set, on demand
+    (the real-time variant adds a wall-clock limit the lockstep one must not have)."""
+
+    problem: dict
+    plugin: str
+    layout: Layout
     lbx: np.ndarray
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
-    free_time: bool
+    base_options: dict
+    jit: bool = False
+    _solvers: dict = field(default_factory=dict)
+
+    @property
+    def free_time(self) -> bool:
+        return self.layout.free_time
+
+    def solver(self, options: dict) -> ca.Function:
+        key = repr(sorted(options.items()))
+        if key not in self._solvers:
+            opts = {**self.base_options, **options}
+            solver = ca.nlpsol("local_mpc", self.plugin, self.problem, opts)
+            if self.jit:
+                library = compiled_nlp(solver)
+                opts = {k: v for k, v in opts.items() if k != "expand"}
+                solver = ca.nlpsol("local_mpc", self.plugin, str(library), opts)
+            self._solvers[key] = solver
+        return self._solvers[key]
 
 
 @dataclass
@@ -122,53 +179,66 @@ def compiled_nlp(solver: ca.Function) -> Path:
 def build_nlp(
     params: ModelParams,
     cfg: LocalMpcConfig,
+    control: ControlConfig,
     *,
-    guard_modes: bool,
+    integer_modes: bool,
     free_time: bool,
-    solver_options: dict,
+    plugin: str = "ipopt",
+    base_options: dict | None = None,
 ) -> _Nlp:
-    """The NLP of DESIGN section 4 with stage-wise variables w = [z_k, u_k, F_k]_k, z_N[, t],
-    z_k = (q_k, F_{k-1}): carrying the previous tension in the stage state keeps the S_dF term
-    stage-local (a structure-exploiting solver needs stage-separable costs).
+    """The NLP of DESIGN section 4 in the stage-wise `Layout`.
 
-    Parameters: q0 (5), q_target (5), schedule s (N; ignored when `guard_modes`), robot and
-    person obstacle circles (K x 3 each), the fixed horizon (1)."""
+    Modes: a parameter schedule s (fast; its rows' bounds are set per solve by
+    `FastLocalPlanner.schedule_bounds`), or, with `integer_modes`, binary variables s_k whose
+    guards are constraints (the paper's mixed-integer program, for bonmin).
+    Obstacles are soft: ||x - x_obs|| + e >= d + r + r_obs with e >= 0 charged at
+    `obstacles.penalty` per metre (an exact penalty: e = 0 whenever a collision-free plan
+    exists), so that every solve has a feasible point; a plan with e beyond the margin d is
+    rejected by the caller. Input-rate bounds are control's acceleration limiter's:
+    ||(vx, vy)_k - (vx, vy)_{k-1}|| <= max_accel dt, |omega_k - omega_{k-1}| <= max_yaw_accel dt,
+    with u_{-1} the input the robot executes now.
+
+    Parameters: q0 (5), u_prev (3), q_target (5), schedule s (N), reference robot positions
+    at knots 1..N-1 (2 x (N-1)), robot and person obstacle circles (3 x K each), the fixed
+    horizon (1)."""
+    lay = Layout(cfg.knots, integer_modes, free_time)
     n, k_obs, w_ = cfg.knots, cfg.obstacles.count, cfg.weights
     f_rates, f_tension = casadi_rates(params), casadi_tension(params)
     f_person = casadi_person(params)
     l0 = params.leash_length
-    p_q0, p_target = ca.SX.sym("q0", NX), ca.SX.sym("q_target", NX)
+    p_q0, p_u0, p_target = ca.SX.sym("q0", NX), ca.SX.sym("u_prev", NU), ca.SX.sym("q_tgt", NX)
     p_s = ca.SX.sym("s", n)
+    p_ref = ca.SX.sym("ref", 2, n - 1)
     p_obs_r, p_obs_h = ca.SX.sym("obs_r", 3, k_obs), ca.SX.sym("obs_h", 3, k_obs)
     p_t = ca.SX.sym("t_fixed")
-    params_vec = ca.vertcat(p_q0, p_target, p_s, ca.vec(p_obs_r), ca.vec(p_obs_h), p_t)
-
-    zs = [ca.SX.sym(f"z{k}", NZ) for k in range(n + 1)]
-    us = [ca.SX.sym(f"u{k}", NU) for k in range(n)]
-    fs = [ca.SX.sym(f"F{k}") for k in range(n)]
+    params_vec = ca.vertcat(
+        p_q0, p_u0, p_target, p_s, ca.vec(p_ref), ca.vec(p_obs_r), ca.vec(p_obs_h), p_t
+    )
+    stages = [ca.SX.sym(f"w{k}", lay.stage) for k in range(n)]
+    z_n, e_n = ca.SX.sym("zN", lay.NZ), ca.SX.sym("eN", lay.NE)
     t_var = ca.SX.sym("t") if free_time else None
     horizon = t_var if free_time else p_t
     h = horizon / n
 
+    def z_of(k: int) -> ca.SX:
+        return stages[k][: lay.NZ] if k < n else z_n
+
     def shoot(q: ca.SX, u: ca.SX, s: ca.SX) -> ca.SX:
         return rk4(lambda x: f_rates(x, u, s), q, h)
 
-    def obstacle_rows(q: ca.SX) -> list[ca.SX]:
+    def obstacle_rows(q: ca.SX, e: ca.SX) -> list[ca.SX]:
         xh = f_person(q)
         rows = []
-        for obs, pos, radius in (
-            (p_obs_r, q[:2], params.robot_radius),
-            (p_obs_h, xh, params.person_radius),
+        for obs, pos, radius, slack in (
+            (p_obs_r, q[:2], params.robot_radius, e[0]),
+            (p_obs_h, xh, params.person_radius, e[1]),
         ):
             for j in range(k_obs):
                 need = cfg.obstacles.margin + radius + obs[2, j]
-                rows.append(ca.sumsqr(pos - obs[:2, j]) - need**2)
+                rows.append(ca.sqrt(ca.sumsqr(pos - obs[:2, j]) + 1e-9) + slack - need)
         return rows
 
-    # Stage-wise order (gap z_{k+1} - F(z_k, u_k) first, then stage k's own constraints), the
-    # layout structure-exploiting solvers need; fatrop was measured ~1.8x faster per solve
-    # but hung in its restoration phase on an infeasible schedule, so IPOPT (wall-time
-    # limited) solves both formulations.
+    # Stage-wise order: the gap z_{k+1} - F(z_k, u_k) first, then stage k's own rows.
     g: list[ca.SX] = []
     lbg: list[float] = []
     ubg: list[float] = []
@@ -183,85 +253,104 @@ def build_nlp(
     r_input = ca.diag(ca.DM(w_.r_input))
     speed = params.max_speed
     for k in range(n):
-        z, u, f = zs[k], us[k], fs[k]
-        q = z[:NX]
+        w = stages[k]
+        z = w[: lay.NZ]
+        q, u, f = z[:NX], w[lay.U : lay.U + NU], w[lay.F]
+        e = w[lay.E : lay.E + lay.NE]
+        s = w[lay.E + lay.NE] if integer_modes else p_s[k]
         f_mse = f_tension(q, u)
         v_along = leash_speed(Q(*ca.vertsplit(q)), *world_velocity(q[2], u[0], u[1]))
-        if guard_modes:
-            # The paper's mode logic: taut iff the leash is at full length, the robot is not
-            # moving toward the person and the modelled tension reaches F_bar.
-            taut = ca.logic_and(
-                ca.logic_and(q[4] >= l0 - L_TOL, v_along >= 0), f_mse >= params.f_bar
-            )
-            s = ca.if_else(taut, 1.0, 0.0)
-        else:
-            s = p_s[k]
-        add(zs[k + 1] - ca.vertcat(shoot(q, u, s), f), 0.0, 0.0)
+        add(z_of(k + 1) - ca.vertcat(shoot(q, u, s), f, u), 0.0, 0.0)
         if k == 0:
-            add(z - ca.vertcat(p_q0, 0.0), 0.0, 0.0)
-        if guard_modes:
-            # Tension band on taut knots, no tension on slack ones, l = l0 when taut.
-            add([f - s * (f_mse - params.sigma), s * (f_mse + params.sigma) - f], 0.0, ca.inf)
-            add(q[4] - s * (l0 - L_TOL) - (1 - s) * params.min_leash, 0.0, ca.inf)
+            add(z - ca.vertcat(p_q0, 0.0, p_u0), 0.0, 0.0)
+        if integer_modes:
+            # The paper's guards as constraints of the binary s_k: taut knots keep the
+            # tension band, F >= F_bar, v . e_l >= 0 and l = l0; slack ones have F = 0.
+            l_next = z_of(k + 1)[4]
+            add(
+                [
+                    f - s * (f_mse - params.sigma),
+                    s * (f_mse + params.sigma) - f,
+                    f - s * params.f_bar,
+                    s * v_along,
+                    l_next - s * (l0 - L_TOL) - (1 - s) * params.min_leash,
+                ],
+                0.0,
+                ca.inf,
+            )
         else:
             # Rows whose bounds the schedule sets per solve (`schedule_bounds`): the tension
             # band and the taut guard v . e_l >= 0; no zero rows, so the NLP stays regular.
             add([f - f_mse, v_along], -ca.inf, ca.inf)
         add(u[0] ** 2 + u[1] ** 2, 0.0, speed**2)
+        du = u - z[lay.U_PREV : lay.U_PREV + NU]
+        add(du[0] ** 2 + du[1] ** 2 - (control.max_accel * h) ** 2, -ca.inf, 0.0)
+        yaw_step = control.max_yaw_accel * h
+        add([du[2] - yaw_step, -du[2] - yaw_step], -ca.inf, 0.0)
         if k > 0:
-            add(obstacle_rows(q), 0.0, ca.inf)
-            cost += w_.s_dforce * (f - z[NX]) ** 2
+            add(obstacle_rows(q, e), 0.0, ca.inf)
+            cost += w_.s_dforce * (f - z[lay.F_PREV]) ** 2
+            cost += w_.track * ca.sumsqr(q[:2] - p_ref[:, k - 1])
         cost += ca.bilin(r_input, u, u) + w_.s_force * f + w_.s_slack * (l0 - q[4])
-    add(obstacle_rows(zs[n][:NX]), 0.0, ca.inf)
-    err = zs[n][:NX] - p_target
+        cost += cfg.obstacles.penalty * ca.sum1(e)
+    add(obstacle_rows(z_n[:NX], e_n), 0.0, ca.inf)
+    cost += cfg.obstacles.penalty * ca.sum1(e_n)
+    err = z_n[:NX] - p_target
     cost += ca.bilin(ca.diag(ca.DM(w_.q_terminal)), err, err) + w_.s_time * horizon
 
-    w_list = []
-    for k in range(n):
-        w_list += [zs[k], us[k], fs[k]]
-    w_list.append(zs[n])
-    if free_time:
-        w_list.append(t_var)
-    nlp = {"x": ca.vertcat(*w_list), "p": params_vec, "f": cost, "g": ca.vertcat(*g)}
-    nlp_solver = ca.nlpsol("local_mpc", "ipopt", nlp, solver_options)
-    if cfg.jit:
-        library = compiled_nlp(nlp_solver)
-        options = {k: v for k, v in solver_options.items() if k != "expand"}
-        nlp_solver = ca.nlpsol("local_mpc", "ipopt", str(library), options)
+    w_all = [*stages, z_n, e_n] + ([t_var] if free_time else [])
+    problem = {"x": ca.vertcat(*w_all), "p": params_vec, "f": cost, "g": ca.vertcat(*g)}
 
-    z_lo = [-ca.inf, -ca.inf, -ca.inf, -ca.inf, params.min_leash, -ca.inf]
-    z_hi = [ca.inf, ca.inf, ca.inf, ca.inf, l0, ca.inf]
-    u_lo = [-speed, -params.max_lateral_speed, -params.max_yaw_rate, 0.0]
-    u_hi = [speed, params.max_lateral_speed, params.max_yaw_rate, BIG]
+    inf = np.inf
+    z_lo = [-inf, -inf, -inf, -inf, params.min_leash] + [-inf] * 4
+    z_hi = [inf, inf, inf, inf, l0] + [inf] * 4
+    u_lo = [-speed, -params.max_lateral_speed, -params.max_yaw_rate, 0.0, 0.0, 0.0]
+    u_hi = [speed, params.max_lateral_speed, params.max_yaw_rate, BIG, 1.0, 1.0]
+    mode_lo, mode_hi = ([0.0], [1.0]) if integer_modes else ([], [])
     lbx, ubx = [], []
     for k in range(n):
         # z_0 is pinned by its equality; bounds on it would make a noisy start infeasible.
-        lbx += ([-ca.inf] * NZ if k == 0 else z_lo) + u_lo
-        ubx += ([ca.inf] * NZ if k == 0 else z_hi) + u_hi
-    lbx += z_lo
-    ubx += z_hi
+        lbx += ([-inf] * lay.NZ if k == 0 else z_lo) + u_lo + mode_lo
+        ubx += ([inf] * lay.NZ if k == 0 else z_hi) + u_hi + mode_hi
+    lbx += [*z_lo, 0.0, 0.0]
+    ubx += [*z_hi, 1.0, 1.0]
     if free_time:
         lbx.append(cfg.min_horizon_s)
         ubx.append(cfg.max_horizon_s)
+    options = dict(base_options or {})
+    if integer_modes:
+        options["discrete"] = [False] * lay.size
+        for i in lay.stage_index(lay.E + lay.NE):
+            options["discrete"][int(i)] = True
     return _Nlp(
-        nlp_solver,
+        problem,
+        plugin,
+        lay,
         np.array(lbx),
         np.array(ubx),
         np.array(lbg, float),
         np.array(ubg, float),
-        free_time,
+        options,
+        jit=cfg.jit,
     )
 
 
 class MpcBase:
-    """Target choice, obstacle selection, checks and packaging shared by both formulations."""
+    """Reference, obstacle selection, checks and packaging shared by both formulations."""
 
     name = "mpc"
 
-    def __init__(self, params: ModelParams, cfg: LocalMpcConfig, safe: SafePlanConfig) -> None:
+    def __init__(
+        self,
+        params: ModelParams,
+        cfg: LocalMpcConfig,
+        safe: SafePlanConfig,
+        control: ControlConfig | None = None,
+    ) -> None:
         self.params = params
         self.cfg = cfg
         self.safe = safe
+        self.control = control or ControlConfig()  # its limiter bounds the input rates
         self._selector: ObstacleSelector | None = None
         self._prev: _Previous | None = None
         self._ref_key: int | None = None
@@ -283,17 +372,30 @@ class MpcBase:
         grid: OccupancyGrid,
         *,
         t_now: float | None = None,
+        times: np.ndarray | None = None,
+        u_now: np.ndarray | None = None,
+        realtime: bool = False,
     ) -> LocalPlanResult:
-        """A plan from q_now toward the (M, 5) `reference` (with (M,) modes); `t_now` [s] is
-        the state's time, used to shift the warm start. Always returns a publishable plan."""
-        start = time.perf_counter()
+        """A plan from q_now along the (M, 5) `reference` (with (M,) modes and, optionally,
+        (M,) `times` [s] at which the global plan passes its points; None: its arc length at
+        `reference_speed`). `t_now` [s] is the state's time, used to shift the warm start;
+        `u_now` the input the robot executes now (default: this planner's last plan's at
+        t_now), where the input-rate bounds start. `realtime` False (lockstep): the budgets
+        are iteration counts only, so the plan depends on the inputs alone; True: wall-clock
+        limits apply too and a late plan is not published. Always returns a publishable plan."""
+        start = time.perf_counter()  # measured for the record only, unless realtime
         q = np.asarray(q_now, dtype=float).copy()
-        u_now = self._input_now(t_now)
+        u_exec = self._input_now(t_now) if u_now is None else np.asarray(u_now, dtype=float)
+        if not np.isfinite(u_exec).all():
+            u_exec = np.zeros(NU)
         if not np.isfinite(q).all() or mode_now not in (SLACK, TAUT):
-            return self._fail(q, mode_now, u_now, "non-finite state or bad mode", start)
+            return self._fail(q, mode_now, u_exec, "non-finite state or bad mode", start)
         ref = np.asarray(reference, dtype=float)
         if ref.ndim != 2 or ref.shape[1] != NX or len(ref) == 0 or not np.isfinite(ref).all():
-            return self._fail(q, mode_now, u_now, "bad reference", start)
+            return self._fail(q, mode_now, u_exec, "bad reference", start)
+        ref_times = self._reference_times(ref, times)
+        if ref_times is None:
+            return self._fail(q, mode_now, u_exec, "bad reference times", start)
         if mode_now == TAUT:
             q[4] = self.params.leash_length  # taut means l = l0; the measurement is noisy
         q[4] = min(q[4], self.params.leash_length)
@@ -301,19 +403,23 @@ class MpcBase:
             self._selector = ObstacleSelector(grid, self.cfg.obstacles)
             self._prev = None
         if (reason := self._start_collision(q, grid)) is not None:
-            return self._fail(q, mode_now, u_now, reason, start)
-        target, knot_modes, along = self._target(q, ref, np.asarray(ref_modes, dtype=int))
-        result = self._solve(q, int(mode_now), target, knot_modes, along, t_now)
+            return self._fail(q, mode_now, u_exec, reason, start)
+        along, knot_modes = self._along(q, ref, np.asarray(ref_modes, dtype=int), ref_times)
+        result = self._solve(q, int(mode_now), u_exec, along, knot_modes, t_now, realtime)
         result.solve_time_ms = (time.perf_counter() - start) * 1e3
         if result.status == STATUS_OK and not result.is_finite():
             result.status, result.reason = 1, "non-finite solution"
+        intrusion = float(result.details.get("obstacle_slack_m", 0.0))
+        if result.status == STATUS_OK and intrusion > self.cfg.obstacles.margin:
+            result.status = 1
+            result.reason = f"plan intrudes {intrusion:.3f} m on an obstacle"
         if result.status != STATUS_OK:
             self._prev = None
-            return self._fail(q, mode_now, u_now, result.reason, start, result)
-        if result.solve_time_ms > 1e3 * self.deadline_s:
+            return self._fail(q, mode_now, u_exec, result.reason, start, result)
+        if realtime and result.solve_time_ms > 1e3 * self.deadline_s:
             # Too late to publish, but a valid solution: it still warm-starts the next solve.
             reason = f"late solve ({result.solve_time_ms:.0f} ms)"
-            return self._fail(q, mode_now, u_now, reason, start, result)
+            return self._fail(q, mode_now, u_exec, reason, start, result)
         return result
 
     def _fail(
@@ -335,92 +441,130 @@ class MpcBase:
         return plan
 
     # --- for subclasses ------------------------------------------------------------------
-    deadline_s = 0.1
+    deadline_s = 0.1  # real-time mode only
 
     def _solve(
         self,
         q: np.ndarray,
         mode: int,
-        target: np.ndarray,
-        knot_modes: np.ndarray,
+        u_now: np.ndarray,
         along: np.ndarray,
+        knot_modes: np.ndarray,
         t_now: float | None,
+        realtime: bool,
     ) -> LocalPlanResult:
         raise NotImplementedError
 
     def _parameters(
         self,
         q: np.ndarray,
-        target: np.ndarray,
+        u_now: np.ndarray,
+        along: np.ndarray,
         schedule: np.ndarray,
         horizon: float,
-        guess: np.ndarray,
+        guess_states: np.ndarray,
     ) -> np.ndarray:
         """The parameter vector; obstacles are picked near the guessed robot/person paths."""
-        states = self._unpack(guess, schedule, horizon)[0]
-        person = np.column_stack(person_position(Q(*states.T)))
+        person = np.column_stack(person_position(Q(*guess_states.T)))
         assert self._selector is not None
-        obs_r = self._selector.select(np.vstack([states[:, :2], target[None, :2]]))
+        target = along[-1]
+        obs_r = self._selector.select(np.vstack([guess_states[:, :2], target[None, :2]]))
         obs_h = self._selector.select(person)
+        ref_xy = along[1:-1, :2].T.ravel(order="F")
         return np.concatenate(
-            [q, target, schedule, obs_r.T.ravel(order="F"), obs_h.T.ravel(order="F"), [horizon]]
+            [
+                q,
+                u_now,
+                target,
+                schedule,
+                ref_xy,
+                obs_r.T.ravel(order="F"),
+                obs_h.T.ravel(order="F"),
+                [horizon],
+            ]
         )
 
-    def _unpack(self, w: np.ndarray, schedule: np.ndarray, horizon: float) -> tuple:
-        n = self.cfg.knots
-        stages = w[: n * NW].reshape(n, NW)
-        states = np.vstack([stages[:, :NX], w[n * NW : n * NW + NX]])
-        inputs = stages[:, NZ : NZ + NU]
-        forces = np.append(stages[:, -1], stages[-1, -1])
+    def _unpack(self, w: np.ndarray, lay: Layout, schedule: np.ndarray, horizon: float) -> tuple:
+        """(states, inputs, forces, modes, times, obstacle slack) of a solution vector."""
+        n = lay.knots
+        stages = w[: lay.terminal].reshape(n, lay.stage)
+        terminal = w[lay.terminal : lay.terminal + lay.NZ + lay.NE]
+        states = np.vstack([stages[:, :NX], terminal[:NX]])
+        inputs = stages[:, lay.U : lay.U + NU]
+        forces = np.append(stages[:, lay.F], stages[-1, lay.F])
+        if lay.integer_modes:
+            schedule = np.round(stages[:, lay.E + lay.NE])
         modes = np.append(schedule, schedule[-1]).astype(np.int8)
         times = np.linspace(0.0, horizon, n + 1)
-        return states, inputs, forces, modes, times
+        slack = max(float(stages[:, lay.E : lay.E + lay.NE].max()), float(terminal[-2:].max()))
+        return states, inputs, forces, modes, times, slack
 
     def _pack_guess(
-        self, states: np.ndarray, inputs: np.ndarray, forces: np.ndarray, horizon: float | None
+        self,
+        lay: Layout,
+        guess: tuple,
+        u_now: np.ndarray,
+        schedule: np.ndarray,
+        horizon: float | None,
     ) -> np.ndarray:
-        n = self.cfg.knots
+        states, inputs, forces = guess
+        n = lay.knots
         f_prev = np.concatenate([[0.0], forces[: n - 1]])
-        stages = np.column_stack([states[:n], f_prev, inputs, forces[:n]])
-        parts = [stages.ravel(), states[n], forces[n - 1 : n]]
+        u_prev = np.vstack([u_now, inputs[: n - 1]])
+        cols = [states[:n], f_prev, u_prev, inputs, forces[:n], np.zeros((n, lay.NE))]
+        if lay.integer_modes:
+            cols.append(schedule)
+        stages = np.column_stack(cols)
+        parts = [stages.ravel(), states[n], forces[n - 1 : n], inputs[n - 1], np.zeros(lay.NE)]
         if horizon is not None:
             parts.append([horizon])
         return np.concatenate(parts)
 
     def _guess(
-        self, q: np.ndarray, along: np.ndarray, horizon: float, schedule: np.ndarray
+        self,
+        q: np.ndarray,
+        along: np.ndarray,
+        horizon: float,
+        schedule: np.ndarray,
+        u_now: np.ndarray,
     ) -> tuple:
-        """A cold start: the reference's states at the knots, the body-frame inputs that drive
-        them and the model's tension for those, close to dynamically feasible. While the
-        leading knots are slack the person stands still, so (phi, l) follow from the geometry."""
-        n, p = self.cfg.knots, self.params
-        states = along.copy()
-        states[1:][schedule > 0.5, 4] = p.leash_length  # knot k+1 ends interval k
-        slack_lead = int(np.argmax(schedule > 0.5)) if np.any(schedule > 0.5) else n
-        if slack_lead > 0:
-            psi0 = q[2] - q[3]
-            person = q[:2] - q[4] * np.array([math.cos(psi0), math.sin(psi0)])
-            d = states[1 : slack_lead + 1, :2] - person
-            dist = np.maximum(np.linalg.norm(d, axis=1), p.min_leash)
-            states[1 : slack_lead + 1, 4] = np.minimum(dist, p.leash_length)
-            psi = np.unwrap(np.concatenate([[psi0], np.arctan2(d[:, 1], d[:, 0])]))[1:]
-            states[1 : slack_lead + 1, 3] = states[1 : slack_lead + 1, 2] - psi
-        vw = np.diff(states[:, :2], axis=0) / (horizon / n) / p.alpha[0]
-        th = states[:-1, 2]
-        c, s = np.cos(th), np.sin(th)
-        inputs = np.column_stack(
-            [c * vw[:, 0] + s * vw[:, 1], -s * vw[:, 0] + c * vw[:, 1], np.diff(states[:, 2])]
-        )
-        inputs[:, 2] /= (horizon / n) * p.alpha[2]
-        inputs = np.clip(
-            inputs,
-            [-p.max_speed, -p.max_lateral_speed, -p.max_yaw_rate],
-            [p.max_speed, p.max_lateral_speed, p.max_yaw_rate],
-        )
-        psi = states[:-1, 2] - states[:-1, 3]
-        along = p.alpha[0] * (vw[:, 0] * np.cos(psi) + vw[:, 1] * np.sin(psi))
-        forces = np.maximum(p.beta1 * along + p.beta2, p.f_bar) * (schedule > 0.5)
-        return states, inputs, np.append(forces, forces[-1])
+        """A cold start that is a trajectory of the model: from q_now, each knot's input
+        steers toward the reference's next knot, clipped to the input bounds and to control's
+        acceleration limits from u_now, and the model (in the schedule's modes) integrates it.
+        Only the guards may be violated, so IPOPT starts with closed gaps."""
+        n, p, c = self.cfg.knots, self.params, self.control
+        h = horizon / n
+        states = np.zeros((n + 1, NX))
+        inputs = np.zeros((n, NU))
+        forces = np.zeros(n + 1)
+        states[0] = q
+        u_prev = np.asarray(u_now, dtype=float)
+        lo = np.array([-p.max_speed, -p.max_lateral_speed, -p.max_yaw_rate])
+        for k in range(n):
+            qk, taut = states[k], schedule[k] > 0.5
+            gain = np.array(p.alpha[:3]) if taut else np.ones(3)
+            dx, dy = along[k + 1, :2] - qk[:2]
+            cth, sth = math.cos(qk[2]), math.sin(qk[2])
+            body = np.array([cth * dx + sth * dy, -sth * dx + cth * dy, along[k + 1, 2] - qk[2]])
+            u = np.clip(body / (h * gain), lo, -lo)
+            du = u - u_prev
+            planar = math.hypot(du[0], du[1])
+            if planar > c.max_accel * h:
+                du[:2] *= c.max_accel * h / planar
+            du[2] = np.clip(du[2], -c.max_yaw_accel * h, c.max_yaw_accel * h)
+            u = u_prev + du
+            speed = math.hypot(u[0], u[1])
+            if speed > p.max_speed:
+                u[:2] *= p.max_speed / speed
+            inputs[k] = u_prev = u
+            mode = TAUT if taut else SLACK
+            nxt = rk4_step(qk, u, mode, h, p)
+            nxt[4] = p.leash_length if taut else min(max(nxt[4], p.min_leash), p.leash_length)
+            states[k + 1] = nxt
+            if taut:
+                forces[k] = max(float(tension_model(Q(*qk), U(*u), p)), p.f_bar)
+        forces[n] = forces[n - 1]
+        return states, inputs, forces
 
     # --- shared steps --------------------------------------------------------------------
     def _input_now(self, t_now: float | None) -> np.ndarray:
@@ -441,12 +585,29 @@ class MpcBase:
             return "start invalid: person footprint in collision"
         return None
 
-    def _target(self, q: np.ndarray, ref: np.ndarray, ref_modes: np.ndarray) -> tuple:
-        """q_target a lookahead ahead of the robot's nearest reference point (the path's end
-        near the goal), the reference's mode at each knot's share of that lookahead, and the
-        reference's states there (q_now first), the cold start's path."""
-        seg = np.linalg.norm(np.diff(ref[:, :2], axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
+    def _toward_person(self, q: np.ndarray, target: np.ndarray) -> bool:
+        """The target lies closer to the person than l0: the robot must move toward the
+        person, which the guards make slack."""
+        person = np.array(person_position(Q(*q)))
+        return bool(np.linalg.norm(target[:2] - person) < self.params.leash_length - L_TOL)
+
+    def _reference_times(self, ref: np.ndarray, times: np.ndarray | None) -> np.ndarray | None:
+        """The reference's time stamps: the global plan's, or its arc length at
+        `reference_speed`. None if given ones are not finite and non-decreasing."""
+        if times is None:
+            seg = np.linalg.norm(np.diff(ref[:, :2], axis=0), axis=1)
+            return np.concatenate([[0.0], np.cumsum(seg)]) / self.cfg.reference_speed
+        t = np.asarray(times, dtype=float).reshape(-1)
+        if t.shape != (len(ref),) or not np.isfinite(t).all() or np.any(np.diff(t) < 0):
+            return None
+        return t
+
+    def _along(
+        self, q: np.ndarray, ref: np.ndarray, ref_modes: np.ndarray, ref_times: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The reference as the knots should follow it: (N+1, 5) states, q_now first, then
+        where the global plan is k dt after the robot's nearest reference point (the last
+        one is q_target, the path's end near the goal), and the plan's mode at each knot."""
         # Progress is searched near the last match, so that a path passing the same place
         # twice (a slack repositioning) is followed in order; a new reference is searched whole.
         lo, hi = max(self._ref_index - 5, 0), min(self._ref_index + 80, len(ref))
@@ -454,36 +615,31 @@ class MpcBase:
             self._ref_key, lo, hi = id(ref), 0, len(ref)
         i0 = lo + int(np.argmin(np.linalg.norm(ref[lo:hi, :2] - q[:2], axis=1)))
         self._ref_index = i0
-        ahead = self.cfg.lookahead_speed * self.cfg.horizon_s
         n = self.cfg.knots
-        idx = np.searchsorted(arc, arc[i0] + ahead * np.arange(1, n + 1) / n).clip(0, len(ref) - 1)
-        # The reference interpolated by arc length (angles unwrapped along it, then shifted
-        # within pi of q_now), so that the knots advance evenly.
+        t_k = ref_times[i0] + self.cfg.horizon_s * np.arange(1, n + 1) / n
+        # Angles unwrapped along the reference, then shifted within pi of q_now.
         unwrapped = ref.copy()
         unwrapped[:, 2:4] = np.unwrap(ref[:, 2:4], axis=0)
-        s_k = arc[i0] + ahead * np.arange(1, n + 1) / n
-        ahead_q = np.column_stack([np.interp(s_k, arc, unwrapped[:, i]) for i in range(NX)])
+        ahead_q = np.column_stack([np.interp(t_k, ref_times, unwrapped[:, i]) for i in range(NX)])
         for i in (2, 3):
             ahead_q[:, i] += wrap_near(ahead_q[0, i], q[i]) - ahead_q[0, i]
-        along = np.vstack([q, ahead_q])
+        idx = np.searchsorted(ref_times, t_k).clip(0, len(ref) - 1)
         modes = ref_modes[idx] if len(ref_modes) == len(ref) else np.full(n, TAUT)
-        return along[-1].copy(), modes.astype(float), along
+        return np.vstack([q, ahead_q]), modes.astype(float)
 
 
-def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool) -> dict:
+def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool, realtime: bool) -> dict:
     """IPOPT options measured fastest on bench/local_planning: loose tolerances suffice (a plan
-    is replaced 0.1 s later); a warm start begins with a small barrier parameter."""
+    is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
+    caps always; a wall-clock limit only in real time."""
     opts: dict = {
-        "expand": True,
-        "print_time": False,
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
         "ipopt.max_iter": cfg.max_iterations if warm else cfg.cold_max_iterations,
         "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-2,
         "ipopt.acceptable_iter": 2,
-        "ipopt.max_wall_time": cfg.deadline_s if warm else cfg.cold_deadline_s,
     }
+    if realtime:
+        opts["ipopt.max_wall_time"] = cfg.deadline_s if warm else cfg.cold_deadline_s
     if warm:
         opts.update(
             {
@@ -496,44 +652,51 @@ def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool) -> dict:
     return opts
 
 
+QUIET_IPOPT = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"}
+
+
 class FastLocalPlanner(MpcBase):
     """Fixed mode schedules (enumerated, guard-consistent) as parameters and bounds, expand,
     IPOPT warm-started from the previous solution shifted in time."""
 
     name = "ipopt-schedule"
 
-    def __init__(self, params: ModelParams, cfg: LocalMpcConfig, safe: SafePlanConfig) -> None:
-        super().__init__(params, cfg, safe)
+    def __init__(
+        self,
+        params: ModelParams,
+        cfg: LocalMpcConfig,
+        safe: SafePlanConfig,
+        control: ControlConfig | None = None,
+    ) -> None:
+        super().__init__(params, cfg, safe, control)
         self.deadline_s = cfg.deadline_s
-        self.nlp, self.nlp_warm = (
-            build_nlp(
-                params,
-                cfg,
-                guard_modes=False,
-                free_time=cfg.free_final_time,
-                solver_options=fast_solver_options(cfg, warm=warm),
-            )
-            for warm in (False, True)
+        self.nlp = build_nlp(
+            params,
+            cfg,
+            self.control,
+            integer_modes=False,
+            free_time=cfg.free_final_time,
+            base_options=QUIET_IPOPT,
         )
         self._rows = self._schedule_rows()
 
     def _schedule_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Indices of the per-knot schedule rows in g (band, guard) and of l_k, F_k in w."""
-        n, k_obs = self.cfg.knots, self.cfg.obstacles.count
+        n, k_obs, lay = self.cfg.knots, self.cfg.obstacles.count, self.nlp.layout
         band, guard, row = [], [], 0
         for k in range(n):
-            row += NZ + (NZ if k == 0 else 0)
+            row += lay.NZ + (lay.NZ if k == 0 else 0)
             band.append(row)
             guard.append(row + 1)
-            row += 2 + 1 + (2 * k_obs if k > 0 else 0)
-        l_idx = np.array([k * NW + 4 for k in range(1, n)] + [n * NW + 4])
-        f_idx = np.array([k * NW + NZ + NU for k in range(n)])
+            row += 2 + 1 + 3 + (2 * k_obs if k > 0 else 0)
+        l_idx = np.append(lay.stage_index(lay.Q + 4)[1:], lay.terminal + 4)
+        f_idx = lay.stage_index(lay.F)
         return np.array(band), np.array(guard), l_idx, f_idx
 
-    def schedule_bounds(self, schedule: np.ndarray, nlp: _Nlp) -> tuple:
+    def schedule_bounds(self, schedule: np.ndarray) -> tuple:
         """(lbx, ubx, lbg, ubg) for a mode schedule: taut knots get l = l0, the tension band
         F_MSE -/+ sigma, F >= F_bar and v . e_l >= 0; slack knots F = 0 and l <= l0."""
-        p, taut = self.params, schedule.astype(bool)
+        p, taut, nlp = self.params, schedule.astype(bool), self.nlp
         band, guard, l_idx, f_idx = self._rows
         lbx, ubx, lbg, ubg = nlp.lbx.copy(), nlp.ubx.copy(), nlp.lbg.copy(), nlp.ubg.copy()
         lbg[band] = np.where(taut, -p.sigma, -np.inf)
@@ -546,7 +709,13 @@ class FastLocalPlanner(MpcBase):
         return lbx, ubx, lbg, ubg
 
     def schedules(
-        self, q: np.ndarray, mode: int, target: np.ndarray, knot_modes: np.ndarray, h: float
+        self,
+        q: np.ndarray,
+        mode: int,
+        target: np.ndarray,
+        knot_modes: np.ndarray,
+        h: float,
+        u_now: np.ndarray,
     ) -> list[np.ndarray]:
         """Candidate mode schedules, most promising first, each consistent with the guards at
         the start (from slack with l < l0 the leash needs some knots to straighten first).
@@ -557,17 +726,14 @@ class FastLocalPlanner(MpcBase):
         reach = 0
         gap = self.params.leash_length - q[4]
         if mode == SLACK and gap > L_TOL:
-            reach = min(math.ceil(gap / (self.params.max_speed * h)) + 1, n)
+            reach = min(self._knots_to_straighten(q, u_now, gap, h) + 1, n)
 
         def fix(s: np.ndarray) -> np.ndarray:
             s = s.astype(float)
             s[:reach] = SLACK
             return s
 
-        l0 = self.params.leash_length
-        person = np.array(person_position(Q(*q)))
-        toward = np.linalg.norm(target[:2] - person) < l0 - L_TOL
-        cands = [np.full(n, float(SLACK))] if toward else []
+        cands = [np.full(n, float(SLACK))] if self._toward_person(q, target) else []
         cands.append(fix(self._defer_slack(knot_modes, mode)))
         if self._prev is not None:
             cands.append(fix(np.append(self._prev.modes[1:-1], self._prev.modes[-2])))
@@ -578,6 +744,18 @@ class FastLocalPlanner(MpcBase):
             if not any(np.array_equal(s, o) for o in out):
                 out.append(s)
         return out
+
+    def _knots_to_straighten(self, q: np.ndarray, u_now: np.ndarray, gap: float, h: float) -> int:
+        """Knots a slack robot needs to pull `gap` of leash straight, accelerating away from
+        the person from its speed along the leash now at control's limit, up to max_speed."""
+        v_world = world_velocity(q[2], u_now[0], u_now[1])
+        v = max(float(leash_speed(Q(*q), *v_world)), 0.0)
+        covered, k = 0.0, 0
+        while covered < gap:
+            k += 1
+            v = min(v + self.control.max_accel * h, self.params.max_speed)
+            covered += v * h
+        return k
 
     def _defer_slack(self, knot_modes: np.ndarray, mode: int) -> np.ndarray:
         """The reference's modes with a taut -> slack switch in the horizon's second half
@@ -608,24 +786,29 @@ class FastLocalPlanner(MpcBase):
         forces = np.interp(tk, prev.times, prev.forces)
         return states, inputs, forces
 
-    def _solve(self, q, mode, target, knot_modes, along, t_now) -> LocalPlanResult:
+    def _solve(self, q, mode, u_now, along, knot_modes, t_now, realtime) -> LocalPlanResult:
         horizon = self.cfg.horizon_s
+        lay = self.nlp.layout
         warm = self._warm_guess(q, t_now, horizon)
-        t_guess = horizon if self.nlp.free_time else None
-        nlp = self.nlp_warm if warm is not None else self.nlp
+        t_guess = horizon if lay.free_time else None
+        solver = self.nlp.solver(
+            fast_solver_options(self.cfg, warm=warm is not None, realtime=realtime)
+        )
         best: LocalPlanResult | None = None
         best_lam: tuple = ()
         tried, iters, reasons = 0, 0, []
-        for schedule in self.schedules(q, mode, target, knot_modes, horizon / self.cfg.knots):
+        target = along[-1]
+        h = horizon / self.cfg.knots
+        for schedule in self.schedules(q, mode, target, knot_modes, h, u_now):
             if best is not None and tried >= self.cfg.max_schedules:
                 break
             tried += 1
-            guess = warm if warm is not None else self._guess(q, along, horizon, schedule)
-            x0 = self._pack_guess(*guess, t_guess)
-            lbx, ubx, lbg, ubg = self.schedule_bounds(schedule, nlp)
+            guess = warm if warm is not None else self._guess(q, along, horizon, schedule, u_now)
+            x0 = self._pack_guess(lay, guess, u_now, schedule, t_guess)
+            lbx, ubx, lbg, ubg = self.schedule_bounds(schedule)
             args = {
                 "x0": x0,
-                "p": self._parameters(q, target, schedule, horizon, x0),
+                "p": self._parameters(q, u_now, along, schedule, horizon, guess[0]),
                 "lbx": lbx,
                 "ubx": ubx,
                 "lbg": lbg,
@@ -633,8 +816,8 @@ class FastLocalPlanner(MpcBase):
             }
             if warm is not None and self._prev is not None:
                 args["lam_g0"], args["lam_x0"] = self._prev.lam_g, self._prev.lam_x
-            sol = nlp.solver(**args)
-            stats = nlp.solver.stats()
+            sol = solver(**args)
+            stats = solver.stats()
             iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
                 reasons.append(stats["return_status"])
@@ -642,11 +825,12 @@ class FastLocalPlanner(MpcBase):
             cost = float(sol["f"])
             if best is None or cost < best.cost:
                 w = np.asarray(sol["x"]).ravel()
-                t_sol = float(w[-1]) if nlp.free_time else horizon
-                states, inputs, forces, modes, times = self._unpack(w, schedule, t_sol)
+                t_sol = float(w[-1]) if lay.free_time else horizon
+                states, inputs, forces, modes, times, slack = self._unpack(w, lay, schedule, t_sol)
                 best = LocalPlanResult(
                     states, inputs, modes, forces, times, solver=self.name, cost=cost
                 )
+                best.details["obstacle_slack_m"] = slack
                 best_lam = (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel())
         if best is None:
             reason = "solver failed: " + ", ".join(reasons)

@@ -1,76 +1,102 @@
 """The paper-faithful local MPC (Xiao et al. ICRA 2021, section V-B; DESIGN section 4), kept as
 the baseline the fast formulation (`planning.local_mpc`) is measured against.
 
-As the paper describes it: one NLP over the horizon with the mode decided inside it by
-if-else logic on the guards (s_k = 1 iff l_k = l0, v . e_l >= 0 and F_MSE >= F_bar), free final
-time t in the cost, multiple shooting of the hybrid model, IPOPT with its default tolerances,
-started afresh from the reference at every solve (no warm start). The cost,
-constraints, obstacle circles and the fail-safe packaging are shared with the fast one.
+As the paper poses it: one mixed-integer program over the horizon, the mode s_k of each knot
+a binary variable whose guards are constraints (taut knots: l = l0, v . e_l >= 0, the
+tension band F_MSE -/+ sigma and F >= F_bar; slack knots: F = 0), free final time t in the
+cost, multiple shooting of the hybrid model, started afresh from the reference at every solve
+(no warm start). It is solved by bonmin's NLP branch and bound (B-BB, IPOPT at the nodes),
+which CasADi ships. An earlier version hid the modes inside IPOPT as if-else guards; that
+program is not smooth and IPOPT finished 1 solve in 36 on a guided run's states, which made
+the comparison meaningless. The cost, constraints, obstacles, input-rate bounds and the
+fail-safe packaging are shared with the fast formulation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from core.model import ModelParams, Q, U, leash_speed, tension_model, world_velocity
+from control.config import ControlConfig
+from core.model import ModelParams
 from planning.config import LocalMpcConfig, SafePlanConfig
-from planning.local_mpc import L_TOL, MpcBase, build_nlp
+from planning.local_mpc import MpcBase, build_nlp
 from planning.safe_plan import LocalPlanResult
 
 
+def bonmin_options(cfg: LocalMpcConfig, *, realtime: bool) -> dict:
+    """B-BB with iteration and node budgets; a wall-clock limit only in real time."""
+    opts: dict = {
+        "bonmin.algorithm": "B-BB",
+        "bonmin.node_limit": cfg.paper_node_limit,
+        "bonmin.max_iter": cfg.paper_max_iterations,
+    }
+    if realtime:
+        opts["bonmin.time_limit"] = cfg.paper_deadline_s
+    return opts
+
+
+QUIET_BONMIN = {
+    "expand": True,
+    "print_time": False,
+    "bonmin.print_level": 0,
+    "bonmin.bb_log_level": 0,
+    "bonmin.nlp_log_level": 0,
+    "bonmin.nlp_log_at_root": 0,
+    "bonmin.sb": "yes",
+}
+
+
 class PaperLocalPlanner(MpcBase):
-    """If-else mode logic inside the NLP, free final time, IPOPT defaults, cold start."""
+    """Integer mode variables (bonmin B-BB), free final time, cold start from the reference."""
 
-    name = "ipopt-ifelse"
+    name = "bonmin-minlp"
 
-    def __init__(self, params: ModelParams, cfg: LocalMpcConfig, safe: SafePlanConfig) -> None:
-        super().__init__(params, cfg, safe)
+    def __init__(
+        self,
+        params: ModelParams,
+        cfg: LocalMpcConfig,
+        safe: SafePlanConfig,
+        control: ControlConfig | None = None,
+    ) -> None:
+        super().__init__(params, cfg, safe, control)
         self.deadline_s = cfg.paper_deadline_s
-        opts = {
-            "expand": True,
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": cfg.paper_max_iterations,
-            "ipopt.max_wall_time": cfg.paper_deadline_s,
-        }
-        self.nlp = build_nlp(params, cfg, guard_modes=True, free_time=True, solver_options=opts)
+        self.nlp = build_nlp(
+            params,
+            cfg,
+            self.control,
+            integer_modes=True,
+            free_time=True,
+            plugin="bonmin",
+            base_options=QUIET_BONMIN,
+        )
 
-    def guard_modes(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        """The modes the NLP's if-else logic chose, re-evaluated at the solution's knots."""
-        p = self.params
-        modes = np.zeros(len(states), dtype=np.int8)
-        for k, (q, u) in enumerate(zip(states[:-1], inputs, strict=True)):
-            qs, us = Q(*q), U(*u)
-            v_along = float(leash_speed(qs, *world_velocity(qs.theta, us.vx, us.vy)))
-            f_mse = float(tension_model(qs, us, p))
-            modes[k] = int(q[4] >= p.leash_length - L_TOL and v_along >= 0 and f_mse >= p.f_bar)
-        modes[-1] = modes[-2]
-        return modes
-
-    def _solve(self, q, mode, target, knot_modes, along, t_now) -> LocalPlanResult:
-        del mode, knot_modes, t_now  # the NLP decides the modes itself and starts cold
+    def _solve(self, q, mode, u_now, along, knot_modes, t_now, realtime) -> LocalPlanResult:
+        del mode, t_now  # the program decides the modes itself and starts cold
         horizon = self.cfg.horizon_s
-        schedule = np.ones(self.cfg.knots)  # the guess's modes; the NLP ignores the parameter
-        x0 = self._pack_guess(*self._guess(q, along, horizon, schedule), horizon)
+        lay = self.nlp.layout
+        # The start's modes: the global plan's, or slack when the target lies toward the
+        # person (the guards allow nothing else; a taut start left bonmin's root infeasible).
+        schedule = np.zeros_like(knot_modes) if self._toward_person(q, along[-1]) else knot_modes
+        guess = self._guess(q, along, horizon, schedule, u_now)
+        x0 = self._pack_guess(lay, guess, u_now, schedule, horizon)
+        solver = self.nlp.solver(bonmin_options(self.cfg, realtime=realtime))
         nlp = self.nlp
-        sol = nlp.solver(
+        sol = solver(
             x0=x0,
-            p=self._parameters(q, target, schedule, horizon, x0),
+            p=self._parameters(q, u_now, along, schedule, horizon, guess[0]),
             lbx=nlp.lbx,
             ubx=nlp.ubx,
             lbg=nlp.lbg,
             ubg=nlp.ubg,
         )
-        stats = nlp.solver.stats()
+        stats = solver.stats()
         iters = int(stats.get("iter_count", 0))
         if not stats["success"]:
             reason = f"solver failed: {stats['return_status']}"
             return LocalPlanResult.failed(self.name, reason, iters)
         w = np.asarray(sol["x"]).ravel()
-        states, inputs, forces, _, times = self._unpack(w, schedule, float(w[-1]))
-        modes = self.guard_modes(states, inputs)
-        return LocalPlanResult(
+        states, inputs, forces, modes, times, slack = self._unpack(w, lay, schedule, float(w[-1]))
+        plan = LocalPlanResult(
             states,
             inputs,
             modes,
@@ -80,3 +106,5 @@ class PaperLocalPlanner(MpcBase):
             cost=float(sol["f"]),
             iterations=iters,
         )
+        plan.details["obstacle_slack_m"] = slack
+        return plan

@@ -17,6 +17,7 @@ from collections import deque
 
 import numpy as np
 
+from control.config import ControlConfig
 from core.model import TAUT, ModelParams, Q, person_position
 from core.node import Node, NodeState
 from core.occupancy_map import OccupancyGrid
@@ -64,13 +65,19 @@ class PlanningNode(Node):
     main_task = "plan"
 
     def __init__(
-        self, params: ModelParams, cfg: PlanningConfig, *, grid: OccupancyGrid | None = None
+        self,
+        params: ModelParams,
+        cfg: PlanningConfig,
+        *,
+        grid: OccupancyGrid | None = None,
+        control: ControlConfig | None = None,
     ):
         super().__init__("planning")
         self.params = params
         self.cfg = cfg
         planner_cls = FastLocalPlanner if cfg.formulation == "fast" else PaperLocalPlanner
-        self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe)
+        # control's acceleration limits bound the plan's input rates: what it checks is run
+        self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe, control)
         self.grid = grid
         self._grid_key: tuple | None = None
         self.state_msg: hybrid_state_lcmt | None = None
@@ -96,7 +103,11 @@ class PlanningNode(Node):
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, seed: int) -> PlanningNode:
         del seed  # planning is deterministic (OMPL's RNG is seeded by the global planner)
-        return cls(scenario.model, scenario.section("planning", PlanningConfig))
+        return cls(
+            scenario.model,
+            scenario.section("planning", PlanningConfig),
+            control=scenario.section("control", ControlConfig),
+        )
 
     # --- inputs --------------------------------------------------------------------------
     def on_state(self, msg: hybrid_state_lcmt) -> None:
@@ -151,7 +162,15 @@ class PlanningNode(Node):
             self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
             return
         plan = self.planner.solve(
-            q, mode, self.path.waypoints, self.path.modes, self.grid, t_now=utime * 1e-6
+            q,
+            mode,
+            self.path.waypoints,
+            self.path.modes,
+            self.grid,
+            t_now=utime * 1e-6,
+            times=getattr(self.path, "times", None),  # GlobalPath.times: the global rework
+            u_now=self._input_now(utime),
+            realtime=self.realtime,
         )
         self.solve_times.append(plan.solve_time_ms)
         self._publish(plan, utime)
@@ -189,10 +208,14 @@ class PlanningNode(Node):
     ) -> LocalPlanResult:
         """Decelerate from what the robot was last told to do."""
         self.planner.reset()  # the robot stops: the last solution must not warm-start
-        u_now = np.zeros(3)
-        if self.last_plan is not None:
-            u_now = self.last_plan.input_at((now - self._last_plan_utime) * 1e-6)
+        u_now = self._input_now(now)
         return safe_stop_plan(q, mode, u_now, self.params, self.cfg.safe, reason, status=status)
+
+    def _input_now(self, utime: int) -> np.ndarray:
+        """The input the last published plan holds at `utime` (zeros before any plan)."""
+        if self.last_plan is None:
+            return np.zeros(3)
+        return self.last_plan.input_at((utime - self._last_plan_utime) * 1e-6)
 
     def _publish(self, plan: LocalPlanResult, utime: int) -> None:
         self.plan_id += 1

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from control.config import ControlConfig
 from core.model import (
     SLACK,
     TAUT,
@@ -27,8 +28,9 @@ from planning.safe_plan import STATUS_OK, STATUS_SAFE_STOP, LocalPlanResult, ram
 from tests.conftest import SCENARIOS
 
 PARAMS = ModelParams()
-CFG = LocalMpcConfig(deadline_s=5.0)  # no late-solve failures on a loaded test machine
+CFG = LocalMpcConfig()  # solves outside real-time mode have iteration budgets only
 SAFE = SafePlanConfig()
+CONTROL = ControlConfig()
 
 
 @pytest.fixture(scope="module")
@@ -46,8 +48,11 @@ def line(a: np.ndarray, b: np.ndarray, n: int = 40) -> np.ndarray:
     return a + s * (b - a)
 
 
-def check_plan(plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid) -> None:
-    """Every constraint of DESIGN section 4, checked with the model and the map, not the NLP."""
+def check_plan(
+    plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid, u_now: np.ndarray | None = None
+) -> None:
+    """Every constraint of DESIGN section 4, checked with the model and the map, not the NLP;
+    and the input rates within control's acceleration limiter, from the input executed now."""
     p, tol = PARAMS, 1e-4
     assert plan.status == STATUS_OK, plan.reason
     assert plan.is_finite()
@@ -59,6 +64,11 @@ def check_plan(plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid) -> No
     assert np.all(np.abs(u[:, 1]) <= p.max_lateral_speed + tol)
     assert np.all(np.abs(u[:, 2]) <= p.max_yaw_rate + tol)
     assert np.all(np.hypot(u[:, 0], u[:, 1]) <= p.max_speed + tol)
+    if u_now is not None:
+        du = np.diff(np.vstack([u_now, u]), axis=0)
+        h = np.diff(plan.times)
+        assert np.all(np.hypot(du[:, 0], du[:, 1]) <= CONTROL.max_accel * h + tol)
+        assert np.all(np.abs(du[:, 2]) <= CONTROL.max_yaw_accel * h + tol)
     l = plan.states[:, 4]
     assert np.all(l <= p.leash_length + tol) and np.all(l >= p.min_leash - tol)
     for k in range(1, n + 1):
@@ -89,10 +99,11 @@ def test_straight_run_respects_all_constraints_and_moves(grid, fast):
     fast.reset()
     q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
     ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    u_now = np.zeros(3)  # from standstill: the first inputs ramp up at control's limit
     for i in range(5):  # the first solve is cold, the others warm-started
-        plan = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.1 * i)
-        check_plan(plan, q, grid)
-        q = plan.states[1]
+        plan = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.1 * i, u_now=u_now)
+        check_plan(plan, q, grid, u_now)
+        q, u_now = plan.states[1], plan.inputs[0]
     assert np.all(plan.modes == TAUT)
     assert plan.states[-1, 0] > q[0] + 0.8  # it goes somewhere
 
@@ -149,11 +160,11 @@ def test_nan_state_gives_the_safe_stop_plan(grid, fast):
 
 
 def test_a_failed_solve_decelerates_from_the_current_input(grid):
-    planner = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0), SAFE)
+    planner = FastLocalPlanner(PARAMS, CFG, SAFE)
     q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
     ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
     first = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
-    assert first.status == STATUS_OK and first.inputs[0, 0] > 0.2
+    assert first.status == STATUS_OK and first.inputs[0, 0] > 0.1
     # An impossible reference (a target 50 m away in the wall) cannot be reached in 1 iteration.
     tight = FastLocalPlanner(PARAMS, LocalMpcConfig(max_iterations=1, cold_max_iterations=1), SAFE)
     tight._prev = planner._prev  # the same robot, moving at the first plan's speed
@@ -179,23 +190,84 @@ def test_ramp_down_stops_within_the_deceleration_limits():
     np.testing.assert_allclose(u[moving, 1] / u[moving, 0], 0.25)
 
 
-def test_paper_formulation_returns_a_valid_plan_or_the_safe_stop(grid):
-    """The if-else NLP often fails (it is not smooth); whatever it returns must be usable."""
-    planner = PaperLocalPlanner(PARAMS, LocalMpcConfig(paper_max_iterations=150), SAFE)
+def test_paper_formulation_solves_its_mixed_integer_program(grid):
+    """The paper's program, modes as binary variables (bonmin): a valid plan, cold."""
+    planner = PaperLocalPlanner(PARAMS, CFG, SAFE)
     q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
     ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
     plan = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
-    if plan.status == STATUS_OK:
-        check_plan(plan, q, grid)
-    else:
-        assert plan.status == STATUS_SAFE_STOP and plan.reason.startswith("solver failed")
-        assert plan.is_finite() and plan.solver.endswith("safe_stop")
+    check_plan(plan, q, grid, np.zeros(3))
+    assert np.all(plan.modes == TAUT) and plan.states[-1, 0] > q[0] + 0.8
+
+
+def test_the_paper_program_chooses_slack_where_only_slack_can_reach_the_target(grid):
+    """Toward the person the guards forbid taut knots: the integer modes must say slack."""
+    planner = PaperLocalPlanner(PARAMS, CFG, SAFE)
+    q = np.array([5.0, 4.7, 0.0, 0.0, 1.2])
+    target = np.array([4.4, 4.7, 0.0, 0.0, 0.6])
+    plan = planner.solve(q, TAUT, line(q, target), np.ones(40), grid, t_now=0.0)
+    check_plan(plan, q, grid, np.zeros(3))
+    assert np.any(plan.modes == SLACK) and plan.states[-1, 0] < q[0] - 0.2
+
+
+def test_wall_clock_limits_apply_in_real_time_only(grid):
+    """Lockstep solves (realtime False) have iteration budgets only, so a loaded machine
+    cannot change a plan; a real-time solve past its deadline is not published."""
+    impatient = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=1e-6), SAFE)
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    assert impatient.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0).status == STATUS_OK
+    impatient.reset()
+    late = impatient.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0, realtime=True)
+    assert late.status == STATUS_SAFE_STOP
+
+
+def test_same_inputs_give_bit_identical_plans_whatever_ran_before(grid):
+    q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
+
+    def run(planner: FastLocalPlanner) -> list[np.ndarray]:
+        planner.reset()
+        out, qk = [], q
+        for i in range(4):
+            plan = planner.solve(qk, TAUT, ref, np.ones(len(ref)), grid, t_now=0.1 * i)
+            out += [plan.states, plan.inputs, plan.forces]
+            qk = plan.states[1]
+        return out
+
+    planner = FastLocalPlanner(PARAMS, CFG, SAFE)
+    first = run(planner)
+    other = FastLocalPlanner(PARAMS, CFG, SAFE)  # unrelated work in between
+    other.solve(q + np.array([0.3, 0.1, 0.2, 0, 0]), TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
+    for a, b in zip(first, run(planner), strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_the_plan_follows_the_references_time_stamps(grid, fast):
+    """A global plan that passes its points later asks for a slower local plan; without
+    time stamps the arc length at reference_speed stands in."""
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([9.0, 4.7, 0.0, 0.0, 1.2]), 60)
+    arc = np.abs(ref[:, 0] - q[0])
+    reached = {}
+    for speed in (0.3, CFG.reference_speed, 0.9):
+        fast.reset()
+        plan = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0, times=arc / speed)
+        check_plan(plan, q, grid, np.zeros(3))
+        reached[speed] = plan.states[-1, 0]
+    assert reached[0.3] < reached[CFG.reference_speed] < reached[0.9]
+    fast.reset()
+    default = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
+    assert default.states[-1, 0] == pytest.approx(reached[CFG.reference_speed], abs=1e-6)
+    fast.reset()
+    bad = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0, times=arc[::-1])
+    assert bad.status == STATUS_SAFE_STOP and "times" in bad.reason
 
 
 @pytest.mark.slow
 def test_the_compiled_nlp_plans_what_the_interpreted_one_does(grid, fast):
     """jit: the NLP compiled by gcc (cached in build/mpc; ~20 s on a fresh clone)."""
-    compiled = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0, jit=True), SAFE)
+    compiled = FastLocalPlanner(PARAMS, LocalMpcConfig(jit=True), SAFE)
     q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
     ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
     fast.reset()
@@ -216,7 +288,7 @@ def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
     )
     q = np.array([7.97, 3.993, 0.006, 0.063, 1.127])
     modes = np.ones(len(ref), dtype=int)
-    capped = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=5.0, cold_max_iterations=30), SAFE)
+    capped = FastLocalPlanner(PARAMS, LocalMpcConfig(cold_max_iterations=30), SAFE)
     assert capped.solve(q, SLACK, ref, modes, room, t_now=0.0).status == STATUS_SAFE_STOP
     planner = FastLocalPlanner(PARAMS, CFG, SAFE)
     first = planner.solve(q, SLACK, ref, modes, room, t_now=0.0)
