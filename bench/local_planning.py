@@ -1,12 +1,15 @@
-"""Local MPC solve time on the states of a guided run on scenarios/paper_doorway (issue 5):
-the fast formulation (mode schedules, warm start) against the paper-faithful one (if-else mode
-logic, free final time, cold IPOPT) on the same states, and the taut-only variant.
+"""Local MPC solve time on the states of a guided run on scenarios/paper_doorway (issue 10):
+the fast formulation (mode schedules as parameters, warm-started IPOPT) against the
+paper-faithful one (the paper's mixed-integer program over the modes, bonmin B-BB, free final
+time, cold) on the same states, with variants of the fast one on their own closed loops.
 
 The states come from a closed loop: the global planner's path from the scenario start, the
-fast planner replanning at 10 Hz, core.model.step executing each plan's first 0.1 s (slack
-phases included where the path has them). The fast planner's times are those of that loop
-(warm-started, as in the node); every `--paper-every`-th state is also solved by the fast
-planner cold and by the paper-faithful one.
+fast planner replanning at 10 Hz, its input executed through control's acceleration limiter
+at 100 Hz and core.model.step (slack phases included where the path has them). The fast
+planner's times are those of that loop (warm-started, as in the node); every
+`--paper-every`-th state is also solved by the fast planner cold and by the paper-faithful
+one. Solves run with iteration budgets only (lockstep mode), so the table measures the
+solvers, not deadlines; the speed ratio is taken on the states where both succeed.
 
     python -m bench.local_planning [--max-time 80] [--paper-every 10] [--jit]
 """
@@ -21,8 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import print_table, stats_ms, write_json
+from control.config import ControlConfig
+from control.plan_follower import AccelLimiter
 from core.cli import parser, run_main
-from core.model import TAUT, Q, person_position, step
+from core.model import TAUT, Q, U, person_position, step
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from planning.config import PlanningConfig
@@ -38,6 +43,7 @@ def closed_loop(
     scenario: Scenario,
     grid: OccupancyGrid,
     cfg: PlanningConfig,
+    control: ControlConfig,
     path,
     max_time: float,
     *,
@@ -45,28 +51,41 @@ def closed_loop(
 ) -> dict:
     """Guide the pair along `path` with the fast planner; record states and solve stats."""
     params = scenario.model
-    planner = FastLocalPlanner(params, cfg.local, cfg.safe)
+    planner = FastLocalPlanner(params, cfg.local, cfg.safe, control)
+    limiter = AccelLimiter(control.max_accel, control.max_yaw_accel)
+    ticks = round(PERIOD * control.rate_hz)
     q, mode = scenario.initial_q(), TAUT
     goal = scenario.goal
     states, modes, times_s, iters, status = [], [], [], [], []
+    clearance = math.inf
     t = 0.0
     reached = False
+    times = getattr(path, "times", None)  # GlobalPath.times: the global planner's rework
     while t < max_time:
         xh, yh = person_position(Q(*q))
         if math.hypot(xh - goal.x, yh - goal.y) <= goal.tolerance:
             reached = True
             break
-        plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=t)
+        u_now = np.array(limiter.command)
+        plan = planner.solve(
+            q, mode, path.waypoints, path.modes, grid, t_now=t, times=times, u_now=u_now
+        )
         states.append(q.copy())
         modes.append(mode)
         times_s.append(plan.solve_time_ms * 1e-3)
         iters.append(plan.iterations)
         status.append(plan.status)
-        for k in range(5):  # execute 0.1 s of the plan at 50 Hz
-            u = plan.input_at(k * PERIOD / 5)
-            q, mode, _ = step(q, u, mode, PERIOD / 5, params)
+        for k in range(ticks):  # control's 100 Hz loop executes 0.1 s of the plan
+            u = limiter.step(U(*plan.input_at(k * control.period_s)), control.period_s)
+            q, mode, _ = step(q, np.array(u), mode, control.period_s, params)
             if taut_only:
                 mode, q[4] = TAUT, params.leash_length
+            xh, yh = person_position(Q(*q))
+            clearance = min(
+                clearance,
+                float(grid.distance_at(q[0], q[1], blocked=True)) - params.robot_radius,
+                float(grid.distance_at(xh, yh, blocked=True)) - params.person_radius,
+            )
         t += PERIOD
     return {
         "states": np.array(states),
@@ -76,6 +95,7 @@ def closed_loop(
         "status": status,
         "reached": reached,
         "duration_s": t,
+        "min_clearance_m": clearance,
     }
 
 
@@ -84,9 +104,17 @@ def row(name: str, times: Sequence[float], iters: Sequence[int], status: Sequenc
     ok = float(np.mean(np.asarray(status) == 0)) if len(status) else 0.0
     return {
         "formulation": name,
-        **{k: s[k] for k in ("n", "p50_ms", "p95_ms", "max_ms")},
-        "mean_iter": float(np.mean(iters)),
+        **{k: s.get(k, float("nan")) for k in ("n", "p50_ms", "p95_ms", "p99_ms", "max_ms")},
+        "mean_iter": float(np.mean(iters)) if len(iters) else float("nan"),
         "success": ok,
+    }
+
+
+def loop_summary(run: dict) -> dict:
+    return {
+        "reached_goal": run["reached"],
+        "duration_s": run["duration_s"],
+        "min_clearance_m": run["min_clearance_m"],
     }
 
 
@@ -100,54 +128,60 @@ def main(argv: Sequence[str] | None) -> int:
     scenario = Scenario.load(args.scenario)
     grid = OccupancyGrid.load(scenario.map_path)
     cfg = scenario.section("planning", PlanningConfig)
+    control = scenario.section("control", ControlConfig)
     params = scenario.model
     goal_q = robot_goal(scenario.goal.x, scenario.goal.y, scenario.goal.theta, params)
     path = plan_global(grid, scenario.initial_q(), goal_q, params, cfg.global_planner)
     if not path.ok:
         raise SystemExit(f"global planner failed: {path.reason}")
-    run = closed_loop(scenario, grid, cfg, path, args.max_time)
+    run = closed_loop(scenario, grid, cfg, control, path, args.max_time)
     idx = np.arange(0, len(run["states"]), args.paper_every)
-    cold = FastLocalPlanner(params, cfg.local, cfg.safe)
-    paper = PaperLocalPlanner(params, cfg.local, cfg.safe)
+    cold = FastLocalPlanner(params, cfg.local, cfg.safe, control)
+    paper = PaperLocalPlanner(params, cfg.local, cfg.safe, control)
     cold_t, cold_i, cold_s, pap_t, pap_i, pap_s = [], [], [], [], [], []
+    times = getattr(path, "times", None)
     for i in idx:
         q, mode = run["states"][i], int(run["modes"][i])
         for planner, ts, its, ss in ((cold, cold_t, cold_i, cold_s), (paper, pap_t, pap_i, pap_s)):
             planner.reset()
-            plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=0.0)
+            plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=0.0, times=times)
             ts.append(plan.solve_time_ms * 1e-3)
             its.append(plan.iterations)
             ss.append(plan.status)
     warm_sub = [run["times"][i] for i in idx]
+    warm_sub_s = [run["status"][i] for i in idx]
     rows = [
         row("fast (warm, all states)", run["times"], run["iters"], run["status"]),
-        row(
-            "fast (warm, subset)",
-            warm_sub,
-            [run["iters"][i] for i in idx],
-            [run["status"][i] for i in idx],
-        ),
+        row("fast (warm, subset)", warm_sub, [run["iters"][i] for i in idx], warm_sub_s),
         row("fast (cold, subset)", cold_t, cold_i, cold_s),
-        row("paper-faithful (subset)", pap_t, pap_i, pap_s),
+        row("paper MINLP, bonmin (subset)", pap_t, pap_i, pap_s),
     ]
-    both = [(w, p) for w, p, s in zip(warm_sub, pap_t, pap_s, strict=True) if s == 0]
-    speedup = {
-        "p50_paper_over_fast_warm": float(np.median(pap_t) / np.median(warm_sub)),
-        "p95_paper_over_fast_warm": float(np.percentile(pap_t, 95) / np.percentile(warm_sub, 95)),
-        "p50_paper_over_fast_cold": float(np.median(pap_t) / np.median(cold_t)),
-        "p50_where_paper_succeeded": float(np.median([p / w for w, p in both])) if both else None,
-    }
+    both = [
+        (w, c, p)
+        for w, c, p, ws, cs, ps in zip(
+            warm_sub, cold_t, pap_t, warm_sub_s, cold_s, pap_s, strict=True
+        )
+        if ws == cs == ps == 0
+    ]
+    ratio: dict = {"states_all_succeed": len(both), "states": len(idx)}
+    if both:
+        w, c, p = (np.array(x) for x in zip(*both, strict=True))
+        ratio.update(
+            p50_paper_over_fast_warm=float(np.median(p) / np.median(w)),
+            p95_paper_over_fast_warm=float(np.percentile(p, 95) / np.percentile(w, 95)),
+            p50_paper_over_fast_cold=float(np.median(p) / np.median(c)),
+            median_per_state_paper_over_warm=float(np.median(p / w)),
+        )
     # A rigid guide: the same planners with a taut-only global path and model.
     taut_cfg = GlobalPlannerConfig(**{**cfg.global_planner.__dict__, "taut_only": True})
     taut_path = plan_global(grid, scenario.initial_q(), goal_q, params, taut_cfg)
-    slack_share = float(np.mean(run["modes"] == 0))
     extra: dict = {
-        "hybrid": {
-            "reached_goal": run["reached"],
-            "duration_s": run["duration_s"],
-            "slack_state_share": slack_share,
+        "fast": {
+            **loop_summary(run),
+            "slack_state_share": float(np.mean(run["modes"] == 0)),
             "global_status": path.status,
             "global_plan_ms": path.plan_time_ms,
+            "reference_times": "global plan" if times is not None else "arc length",
         },
         "taut_only": {
             "global_status": taut_path.status,
@@ -155,36 +189,41 @@ def main(argv: Sequence[str] | None) -> int:
             "global_plan_ms": taut_path.plan_time_ms,
         },
     }
-    # Variants of the fast formulation on their own closed loops.
-    variants = {"fast, free final time": replace(cfg.local, free_final_time=True)}
+    # Variants of the fast formulation on their own closed loops. "target only" drops the
+    # time-parameterised reference's stage cost: the old chase of one look-ahead point.
+    no_track = replace(cfg.local.weights, track=0.0)
+    variants = {
+        "fast, target only (no reference tracking)": replace(cfg.local, weights=no_track),
+        "fast, free final time": replace(cfg.local, free_final_time=True),
+    }
     if args.jit:
         variants["fast, JIT-compiled"] = replace(cfg.local, jit=True)
     for name, local in variants.items():
-        v = closed_loop(scenario, grid, replace(cfg, local=local), path, args.max_time)
+        v = closed_loop(scenario, grid, replace(cfg, local=local), control, path, args.max_time)
         rows.append(row(name, v["times"], v["iters"], v["status"]))
-        extra[name] = {"reached_goal": v["reached"], "duration_s": v["duration_s"]}
+        extra[name] = loop_summary(v)
     if taut_path.ok:
-        taut_run = closed_loop(scenario, grid, cfg, taut_path, args.max_time, taut_only=True)
+        taut_run = closed_loop(
+            scenario, grid, cfg, control, taut_path, args.max_time, taut_only=True
+        )
         rows.append(
             row("fast, taut-only model", taut_run["times"], taut_run["iters"], taut_run["status"])
         )
-        extra["taut_only"].update(
-            reached_goal=taut_run["reached"], duration_s=taut_run["duration_s"]
-        )
-    cols = ("formulation", "n", "p50_ms", "p95_ms", "max_ms", "mean_iter", "success")
+        extra["taut_only"].update(loop_summary(taut_run))
+    cols = ("formulation", "n", "p50_ms", "p95_ms", "p99_ms", "max_ms", "mean_iter", "success")
     print_table(
         f"Local MPC solve time, {scenario.name} guided run "
         f"({cfg.local.knots} knots, {cfg.local.horizon_s} s horizon)",
         rows,
         cols,
     )
-    print("speed-up:", {k: (round(v, 1) if v is not None else None) for k, v in speedup.items()})
-    print("runs:", extra)
+    print("paper / fast on the states where all succeed:", ratio)
+    print("closed loops:", extra)
     write_json(
         "local_planning",
         {
             "rows": rows,
-            "speedup": speedup,
+            "ratio": ratio,
             "runs": extra,
             "config": {
                 "knots": cfg.local.knots,

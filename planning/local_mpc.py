@@ -396,6 +396,7 @@ class MpcBase:
         ref_times = self._reference_times(ref, times)
         if ref_times is None:
             return self._fail(q, mode_now, u_exec, "bad reference times", start)
+        mode_now = self._effective_mode(q, mode_now)
         if mode_now == TAUT:
             q[4] = self.params.leash_length  # taut means l = l0; the measurement is noisy
         q[4] = min(q[4], self.params.leash_length)
@@ -421,6 +422,16 @@ class MpcBase:
             reason = f"late solve ({result.solve_time_ms:.0f} ms)"
             return self._fail(q, mode_now, u_exec, reason, start, result)
         return result
+
+    def _effective_mode(self, q: np.ndarray, mode: int) -> int:
+        """A slack leash shorter than l0 by less than the robot closes within one knot,
+        accelerating from rest at control's limit (a h^2 / 2), is planned as taut: the guards
+        switch it within that knot, and a plan that must end its slack phase exactly at l0
+        creeps there ever slower (each replan halves the gap, measured in lockstep)."""
+        h = self.cfg.horizon_s / self.cfg.knots
+        if mode == SLACK and self.params.leash_length - q[4] < 0.5 * self.control.max_accel * h**2:
+            return TAUT
+        return mode
 
     def _fail(
         self,
@@ -695,13 +706,19 @@ class FastLocalPlanner(MpcBase):
 
     def schedule_bounds(self, schedule: np.ndarray) -> tuple:
         """(lbx, ubx, lbg, ubg) for a mode schedule: taut knots get l = l0, the tension band
-        F_MSE -/+ sigma, F >= F_bar and v . e_l >= 0; slack knots F = 0 and l <= l0."""
+        F_MSE -/+ sigma, F >= F_bar and v . e_l >= 0; slack knots F = 0 and l <= l0. Slack
+        knots that lead to a taut one straighten the leash: they too keep v . e_l >= 0 (with
+        the input-rate bounds, the optimum was otherwise to back up toward the person to
+        gain speed for the switch, and a nearly straight leash never straightened)."""
         p, taut, nlp = self.params, schedule.astype(bool), self.nlp
         band, guard, l_idx, f_idx = self._rows
         lbx, ubx, lbg, ubg = nlp.lbx.copy(), nlp.ubx.copy(), nlp.lbg.copy(), nlp.ubg.copy()
         lbg[band] = np.where(taut, -p.sigma, -np.inf)
         ubg[band] = np.where(taut, p.sigma, np.inf)
-        lbg[guard] = np.where(taut, 0.0, -np.inf)
+        straightening = np.zeros_like(taut)
+        if taut.any():
+            straightening[: int(np.argmax(taut))] = True
+        lbg[guard] = np.where(taut | straightening, 0.0, -np.inf)
         lbx[f_idx] = np.where(taut, p.f_bar, 0.0)
         ubx[f_idx] = np.where(taut, BIG, 0.0)
         # l_k for k = 1..N follows the mode of the interval ending there.
@@ -726,7 +743,7 @@ class FastLocalPlanner(MpcBase):
         reach = 0
         gap = self.params.leash_length - q[4]
         if mode == SLACK and gap > L_TOL:
-            reach = min(self._knots_to_straighten(q, u_now, gap, h) + 1, n)
+            reach = min(self._knots_to_straighten(q, u_now, gap, h), n)
 
         def fix(s: np.ndarray) -> np.ndarray:
             s = s.astype(float)

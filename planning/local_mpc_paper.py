@@ -14,6 +14,12 @@ fail-safe packaging are shared with the fast formulation.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
+from collections.abc import Iterator
+
 import numpy as np
 
 from control.config import ControlConfig
@@ -33,6 +39,26 @@ def bonmin_options(cfg: LocalMpcConfig, *, realtime: bool) -> dict:
     if realtime:
         opts["bonmin.time_limit"] = cfg.paper_deadline_s
     return opts
+
+
+LIBC = ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def native_stdout_silenced() -> Iterator[None]:
+    """Bonmin's branch-and-bound log (NLP0012I ...) goes to the C stdout whatever its
+    *_log_level options say (CasADi 3.8.2, measured): file descriptor 1 is pointed at
+    /dev/null for the solve."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        LIBC.fflush(None)  # what the C library still buffers goes to /dev/null too
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 QUIET_BONMIN = {
@@ -81,14 +107,15 @@ class PaperLocalPlanner(MpcBase):
         x0 = self._pack_guess(lay, guess, u_now, schedule, horizon)
         solver = self.nlp.solver(bonmin_options(self.cfg, realtime=realtime))
         nlp = self.nlp
-        sol = solver(
-            x0=x0,
-            p=self._parameters(q, u_now, along, schedule, horizon, guess[0]),
-            lbx=nlp.lbx,
-            ubx=nlp.ubx,
-            lbg=nlp.lbg,
-            ubg=nlp.ubg,
-        )
+        with native_stdout_silenced():
+            sol = solver(
+                x0=x0,
+                p=self._parameters(q, u_now, along, schedule, horizon, guess[0]),
+                lbx=nlp.lbx,
+                ubx=nlp.ubx,
+                lbg=nlp.lbg,
+                ubg=nlp.ubg,
+            )
         stats = solver.stats()
         iters = int(stats.get("iter_count", 0))
         if not stats["success"]:
