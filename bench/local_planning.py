@@ -189,11 +189,11 @@ def main(argv: Sequence[str] | None) -> int:
             "global_plan_ms": taut_path.plan_time_ms,
         },
     }
-    # Variants of the fast formulation on their own closed loops. "target only" drops the
-    # time-parameterised reference's stage cost: the old chase of one look-ahead point.
-    no_track = replace(cfg.local.weights, track=0.0)
+    # Variants of the fast formulation on their own closed loops. "tracking" adds the
+    # time-parameterised reference's stage cost to the chase of q_target.
+    tracking = replace(cfg.local.weights, track=2.0)
     variants = {
-        "fast, target only (no reference tracking)": replace(cfg.local, weights=no_track),
+        "fast, tracking the reference at every knot": replace(cfg.local, weights=tracking),
         "fast, free final time": replace(cfg.local, free_final_time=True),
     }
     if args.jit:

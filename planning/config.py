@@ -28,8 +28,11 @@ class MpcWeights:
     s_slack: float = 0.2  # S_l, per metre of slack leash per knot [1/m]
     s_dforce: float = 1e-4  # S_dF [1/N^2]
     # Robot position vs the global plan's, at every knot k = 1..N-1 (the time-parameterised
-    # reference; q_terminal weighs knot N) [1/m^2]
-    track: float = 2.0
+    # reference; q_terminal weighs knot N) [1/m^2]. Off: with 2.0 the robot cut the corner
+    # before paper_doorway's side door, its slack phase began 0.36 m early and the person
+    # could not be pulled through (stalled to the timeout with and without the input-rate
+    # bounds; 38.5 s to the goal with 0; bench.local_planning measures both).
+    track: float = 0.0
 
 
 @dataclass(frozen=True)

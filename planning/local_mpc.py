@@ -3,20 +3,42 @@ formulation, and what both formulations share.
 
 Over a horizon of N knots, minimise
     ||q_N - q_target||^2_Q + S_t t + sum_k (||u_k||^2_R + S_F F_k + S_l (l0 - l_k) + S_dF dF_k^2)
+    + sum_{k<N} w_track ||p_k - p_ref(t_k)||^2 + penalty * sum(obstacle slack)
 subject to q_0 = q_now, the hybrid dynamics of `core.model` (RK4 over `casadi_rates` with the
 knot's mode s_k), the tension band F_MSE(q_k, u_k) -/+ sigma on taut knots and F_k = 0 on slack
 ones, the guards (taut knots: l = l0, the robot not moving toward the person, F >= F_bar),
-state and input bounds, and ||x - x_obs|| >= d + r + r_obs for robot and person against the
-nearest map obstacles (`planning.obstacles`).
+state and input bounds, input-rate bounds equal to control's acceleration limiter (from the
+input the robot executes now), and ||x - x_obs|| + e >= d + r + r_obs for robot and person
+against the nearest map obstacles (`planning.obstacles`), e >= 0 an exactly penalised slack.
 
-The two formulations differ only in how s_k is obtained and how the NLP is solved:
+Choices, and why:
+- The reference is the global plan's time parameterisation (`GlobalPath.times`; without it,
+  its arc length at `reference_speed`): knot k's reference is where the plan is k dt after
+  the robot's nearest point; q_target is the last, the knots' modes and the cold start come
+  from the others. Tracking every knot's reference in the cost (`weights.track`) is off:
+  measured on paper_doorway it made the robot cut the corner before the side door, and the
+  pair stalled there (`bench.local_planning` runs it as a variant).
+- Input-rate bounds make the executed motion the planned one: control's limiter moves the
+  command at most max_accel per second, so a plan that asks for more is not what the robot
+  does (a doorway jamb was hit that way). The cold start is a rollout of the model under the
+  same limits, so IPOPT starts with every gap closed.
+- Soft obstacles keep every solve feasible (a robot squeezed by tracking error used to fail
+  every solve); a plan using more slack than the margin d is rejected (safe stop).
+- Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
+  `realtime` (multi-process), so lockstep plans depend on their inputs alone.
+- Solver: IPOPT, warm-started. FATROP (in CasADi) was measured ~1.8x faster per solve on
+  this stage-wise layout but hung in its restoration phase on infeasible schedules; SQP with
+  a fixed iteration count, a distance-field (B-spline) obstacle model and build-time code
+  generation were not tried in this version (see the README's open issues).
+
+The two formulations differ only in how s_k is obtained and how the program is solved:
 - fast (this module, the default): s_k is a *parameter*, a mode schedule enumerated per solve
   from the reference's modes, the previous plan and the guards; the NLP is smooth, built once
   in SX (`expand`), the horizon fixed by default (free final time is an option; both are
   measured by bench/local_planning), IPOPT with loose tolerances, a warm start from the
   previous solution shifted in time (primal and dual);
-- paper (`planning.local_mpc_paper`): s_k = if_else(guards(q_k, u_k)) inside the NLP, free
-  final time, IPOPT with its defaults, started from the reference.
+- paper (`planning.local_mpc_paper`): s_k binary variables of one mixed-integer program, as
+  the paper poses it, free final time, bonmin branch and bound, started from the reference.
 Both return a publishable `LocalPlanResult`: on a failed, non-finite or late solve, or a start
 in collision, it is the safe stop plan (status 1) with the reason.
 """
