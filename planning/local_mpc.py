@@ -45,6 +45,7 @@ in collision, it is the safe stop plan (status 1) with the reason.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -125,7 +126,7 @@ class Layout:
 
 
 @dataclass
-class _Nlp:
+class Nlp:
     """One NLP's expressions and bounds; solvers for it are made per option set, on demand
     (the real-time variant adds a wall-clock limit the lockstep one must not have)."""
 
@@ -207,7 +208,7 @@ def build_nlp(
     free_time: bool,
     plugin: str = "ipopt",
     base_options: dict | None = None,
-) -> _Nlp:
+) -> Nlp:
     """The NLP of DESIGN section 4 in the stage-wise `Layout`.
 
     Modes: a parameter schedule s (fast; its rows' bounds are set per solve by
@@ -344,7 +345,7 @@ def build_nlp(
         options["discrete"] = [False] * lay.size
         for i in lay.stage_index(lay.E + lay.NE):
             options["discrete"][int(i)] = True
-    return _Nlp(
+    return Nlp(
         problem,
         plugin,
         lay,
@@ -377,6 +378,7 @@ class MpcBase:
         self._prev: _Previous | None = None
         self._ref_key: int | None = None
         self._ref_index = 0
+        self.nlp = self._build_nlp()
 
     # --- interface -----------------------------------------------------------------------
     def reset(self) -> None:
@@ -474,7 +476,13 @@ class MpcBase:
         return plan
 
     # --- for subclasses ------------------------------------------------------------------
-    deadline_s = 0.1  # real-time mode only
+    @property
+    def deadline_s(self) -> float:
+        """A slower solve is late (real-time mode only) [s]."""
+        raise NotImplementedError
+
+    def _build_nlp(self) -> Nlp:
+        raise NotImplementedError
 
     def _solve(
         self,
@@ -694,26 +702,22 @@ class FastLocalPlanner(MpcBase):
 
     name = "ipopt-schedule"
 
-    def __init__(
-        self,
-        params: ModelParams,
-        cfg: LocalMpcConfig,
-        safe: SafePlanConfig,
-        control: ControlConfig | None = None,
-    ) -> None:
-        super().__init__(params, cfg, safe, control)
-        self.deadline_s = cfg.deadline_s
-        self.nlp = build_nlp(
-            params,
-            cfg,
+    @property
+    def deadline_s(self) -> float:
+        return self.cfg.deadline_s
+
+    def _build_nlp(self) -> Nlp:
+        return build_nlp(
+            self.params,
+            self.cfg,
             self.control,
             integer_modes=False,
-            free_time=cfg.free_final_time,
+            free_time=self.cfg.free_final_time,
             base_options=QUIET_IPOPT,
         )
-        self._rows = self._schedule_rows()
 
-    def _schedule_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    @functools.cached_property
+    def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Indices of the per-knot schedule rows in g (band, guard) and of l_k, F_k in w."""
         n, k_obs, lay = self.cfg.knots, self.cfg.obstacles.count, self.nlp.layout
         band, guard, row = [], [], 0

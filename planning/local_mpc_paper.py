@@ -22,10 +22,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from control.config import ControlConfig
-from core.model import ModelParams
-from planning.config import LocalMpcConfig, SafePlanConfig
-from planning.local_mpc import MpcBase, build_nlp
+from planning.config import LocalMpcConfig
+from planning.local_mpc import MpcBase, Nlp, build_nlp
 from planning.safe_plan import LocalPlanResult
 
 
@@ -77,18 +75,14 @@ class PaperLocalPlanner(MpcBase):
 
     name = "bonmin-minlp"
 
-    def __init__(
-        self,
-        params: ModelParams,
-        cfg: LocalMpcConfig,
-        safe: SafePlanConfig,
-        control: ControlConfig | None = None,
-    ) -> None:
-        super().__init__(params, cfg, safe, control)
-        self.deadline_s = cfg.paper_deadline_s
-        self.nlp = build_nlp(
-            params,
-            cfg,
+    @property
+    def deadline_s(self) -> float:
+        return self.cfg.paper_deadline_s
+
+    def _build_nlp(self) -> Nlp:
+        return build_nlp(
+            self.params,
+            self.cfg,
             self.control,
             integer_modes=True,
             free_time=True,
