@@ -56,6 +56,8 @@ def _strip_solve_time(plans: list[bytes]) -> list[bytes]:
     return out
 
 
+# Three missions of ~15 s wall each on an idle machine; measured ~4 min each at load 30.
+@pytest.mark.timeout(2400)
 def test_a_lockstep_mission_repeats_bit_for_bit_in_one_process_and_under_load(tmp_path):
     first = _mission(tmp_path / "a")
     assert first[0]["outcome"] == "success"
