@@ -26,7 +26,7 @@ from core.model import TAUT, Q, person_position, step
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from planning.config import PlanningConfig
-from planning.global_planner import GlobalPlannerConfig, plan_global, robot_goal
+from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
 
@@ -101,7 +101,8 @@ def main(argv: Sequence[str] | None) -> int:
     grid = OccupancyGrid.load(scenario.map_path)
     cfg = scenario.section("planning", PlanningConfig)
     params = scenario.model
-    goal_q = robot_goal(scenario.goal.x, scenario.goal.y, scenario.goal.theta, params)
+    g = scenario.goal
+    goal_q = PersonGoal(g.x, g.y, g.tolerance, g.theta)
     path = plan_global(grid, scenario.initial_q(), goal_q, params, cfg.global_planner)
     if not path.ok:
         raise SystemExit(f"global planner failed: {path.reason}")

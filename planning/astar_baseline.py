@@ -10,7 +10,9 @@ the OMPL planner it checks the robot, the person and the leash (planning/footpri
 the robot's pull within max_pull_angle of the leash. The lattice is anchored at the start, and
 the search ends when the robot is within half a step of its goal (x, y), wherever the tractrix
 has left the person; psi is carried by the node (first arrival wins), so the search is
-complete only over the lattice, as in the paper.
+complete only over the lattice, as in the paper. Same interface as `plan_global`; a goal without
+a heading drops the heuristic's heading term and aims the robot l0 beyond the person goal on
+the line from the start. Budget: cfg.max_expansions, and cfg.time_limit in real-time mode.
 """
 
 from __future__ import annotations
@@ -19,11 +21,13 @@ import heapq
 import itertools
 import math
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from core.model import TAUT, ModelParams
 from core.occupancy_map import OccupancyGrid
+from core.se2 import wrap_angle
 from planning.footprint import Footprint
 from planning.global_planner import (
     STATUS_GOAL_IN_COLLISION,
@@ -32,10 +36,13 @@ from planning.global_planner import (
     STATUS_UNREACHABLE,
     GlobalPath,
     GlobalPlannerConfig,
+    PersonGoal,
     endpoint_problem,
     failed,
+    path_times,
+    person_pose,
+    robot_goal,
     to_waypoints,
-    wrap,
 )
 
 STEP_X = 0.5  # lattice step in x [m] (paper)
@@ -52,7 +59,7 @@ NAME = "astar (paper)"
 
 def tractrix_psi(psi0: float, heading: float, s: float, l0: float) -> float:
     """Leash direction after the robot moves s straight along `heading`, the person pulled."""
-    gamma0 = wrap(psi0 - heading)
+    gamma0 = wrap_angle(psi0 - heading)
     return heading + 2.0 * math.atan(math.tan(0.5 * gamma0) * math.exp(-s / l0))
 
 
@@ -69,7 +76,7 @@ class _Lattice:
     def step(self, rx: float, ry: float, psi: float, dx: float, dy: float) -> float | None:
         """psi after the robot steps (dx, dy) pulling the person, or None when blocked."""
         heading = math.atan2(dy, dx)
-        if abs(wrap(psi - heading)) > self.max_pull:
+        if abs(wrap_angle(psi - heading)) > self.max_pull:
             return None
         length = math.hypot(dx, dy)
         fp = self.fp
@@ -100,15 +107,24 @@ class _Lattice:
 def astar_baseline(
     grid: OccupancyGrid,
     q_start: np.ndarray,
-    goal_q: np.ndarray,
+    goal: PersonGoal,
     params: ModelParams,
     config: GlobalPlannerConfig,
+    *,
+    avoid: Sequence[tuple[float, float, float]] = (),
+    realtime: bool = False,
 ) -> GlobalPath:
-    """The paper's A* from q_start toward the robot goal goal_q, same output as plan_global."""
+    """The paper's A* from q_start toward the person goal, same interface as plan_global."""
     t0 = time.perf_counter()
-    fp = Footprint(grid, params, config.margin, config.leash_clearance)
+    fp = Footprint(grid, params, config.margin, config.leash_clearance, avoid)
     q_start = np.asarray(q_start, dtype=float).reshape(-1)
-    goal_q = np.asarray(goal_q, dtype=float).reshape(-1)
+    heading_weight = HEADING_WEIGHT
+    if goal.theta is None:
+        px, py, _ = person_pose(q_start) if q_start.shape == (5,) else (0.0, 0.0, 0.0)
+        theta, heading_weight = math.atan2(goal.y - py, goal.x - px), 0.0
+    else:
+        theta = goal.theta
+    goal_q = robot_goal(goal.x, goal.y, theta, params)
     if problem := endpoint_problem(fp, q_start, "start"):
         return failed(STATUS_START_INVALID, problem, NAME, t0)
     if abs(q_start[4] - params.leash_length) > 1e-6:
@@ -123,8 +139,8 @@ def astar_baseline(
         return (
             (x - xg) ** 2
             + (y - yg) ** 2
-            + wrap(phi - phig) ** 2
-            + HEADING_WEIGHT * (1.0 - math.cos(theta - thg))
+            + wrap_angle(phi - phig) ** 2
+            + heading_weight * (1.0 - math.cos(theta - thg))
         )
 
     start = (0, 0, 0)
@@ -135,10 +151,13 @@ def astar_baseline(
     open_heap = [(h(x0, y0, phi0, th0), next(tie), start)]
     closed = set()
     reached = None
-    deadline = t0 + config.time_limit
+    deadline = t0 + config.time_limit if realtime else math.inf
     while open_heap:
         if time.perf_counter() > deadline:
             reason = f"A* stopped at the time limit {config.time_limit:.2f} s"
+            return failed(STATUS_UNREACHABLE, reason, NAME, t0)
+        if len(closed) >= config.max_expansions:
+            reason = f"A* stopped after {config.max_expansions} expansions"
             return failed(STATUS_UNREACHABLE, reason, NAME, t0)
         _, _, node = heapq.heappop(open_heap)
         if node in closed:
@@ -198,5 +217,7 @@ def astar_baseline(
     if len(samples) < 2:
         samples.insert(0, samples[0])
     waypoints, modes, length = to_waypoints(samples)
+    times = path_times(waypoints, modes, config)
     plan_ms = (time.perf_counter() - t0) * 1e3
-    return GlobalPath(STATUS_OK, "", NAME, waypoints, modes, length, plan_ms)
+    t_end = float(times[-1])
+    return GlobalPath(STATUS_OK, "", NAME, waypoints, modes, length, plan_ms, times, t_end, t_end)

@@ -18,13 +18,30 @@ every point of a traced segment, not only at its samples.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+
+import numpy as np
 
 from core.model import ModelParams
 from core.occupancy_map import OccupancyGrid
 
 
+def person_field(grid: OccupancyGrid, avoid: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    """The blocked-distance field for the person's centre: as the grid's, but also no closer to
+    the edge of an avoided disc (x, y, radius) than to a wall, 0 inside one."""
+    field = grid.blocked_distance
+    if not avoid:
+        return field
+    xs, ys = grid.cell_center(np.arange(grid.height)[:, None], np.arange(grid.width)[None, :])
+    out = field.copy()
+    for cx, cy, radius in avoid:
+        np.minimum(out, np.maximum(np.hypot(xs - cx, ys - cy) - radius, 0.0), out=out)
+    return out
+
+
 class Footprint:
-    """Clearance tests for the robot disk, the person disk and the leash segment."""
+    """Clearance tests for the robot disk, the person disk and the leash segment; the person
+    also keeps out of the `avoid` discs (x, y, radius) of its centre."""
 
     def __init__(
         self,
@@ -32,9 +49,11 @@ class Footprint:
         params: ModelParams,
         margin: float,  # clearance d beyond each footprint radius [m]
         leash_clearance: float,  # clearance the leash line keeps from walls [m]
+        avoid: Sequence[tuple[float, float, float]] = (),
     ) -> None:
         res = grid.resolution
         self._field: list[float] = grid.blocked_distance.ravel().tolist()
+        self._person_field = person_field(grid, avoid).ravel().tolist() if avoid else self._field
         self._width, self._height = grid.width, grid.height
         self._ox, self._oy = grid.origin
         self._inv_res = 1.0 / res
@@ -47,14 +66,24 @@ class Footprint:
 
     def distance(self, x: float, y: float) -> float:
         """The blocked-distance field at a world point [m]; 0 off the map."""
+        return self._lookup(self._field, x, y)
+
+    def person_distance(self, x: float, y: float) -> float:
+        """As `distance`, with the avoided discs counted as walls [m]."""
+        return self._lookup(self._person_field, x, y)
+
+    def _lookup(self, field: list[float], x: float, y: float) -> float:
         col = int((x - self._ox) * self._inv_res)
         row = int((y - self._oy) * self._inv_res)
         if x < self._ox or y < self._oy or col >= self._width or row >= self._height:
             return 0.0
-        return self._field[row * self._width + col]
+        return field[row * self._width + col]
 
-    def segment_slack(self, x0: float, y0: float, x1: float, y1: float, threshold: float) -> float:
-        """min over a traced segment of (field - threshold) [m]; negative means blocked.
+    def segment_slack(
+        self, x0: float, y0: float, x1: float, y1: float, threshold: float, *, person=False
+    ) -> float:
+        """min over a traced segment of (field - threshold) [m]; negative means blocked; the
+        person's field (with the avoided discs) when `person`.
 
         Sphere tracing: a sample with field value f proves a ball of radius f - pad clear, so
         the next sample may be up to f - threshold + step/2 further on (at least `step`)."""
@@ -63,7 +92,8 @@ class Footprint:
         inv = 1.0 / length if length > 1e-12 else 0.0
         ux, uy = dx * inv, dy * inv
         # distance() inlined: this loop is the planner's innermost one.
-        field, width, height = self._field, self._width, self._height
+        field = self._person_field if person else self._field
+        width, height = self._width, self._height
         ox, oy, inv_res, step = self._ox, self._oy, self._inv_res, self.step
         t = 0.0
         worst = math.inf
@@ -87,14 +117,19 @@ class Footprint:
         return self.distance(x, y) - self.robot_threshold
 
     def person_slack(self, x: float, y: float) -> float:
-        return self.distance(x, y) - self.person_threshold
+        return self.person_distance(x, y) - self.person_threshold
 
     def leash_slack(self, px: float, py: float, rx: float, ry: float) -> float:
         return self.segment_slack(px, py, rx, ry, self.leash_threshold)
 
     def pair_slack(self, px: float, py: float, rx: float, ry: float) -> float:
         """min of the robot, person and leash slacks [m]; negative means in collision."""
-        s = min(self.robot_slack(rx, ry), self.person_slack(px, py))
+        dr, dp = self.distance(rx, ry), self.person_distance(px, py)
+        s = min(dr - self.robot_threshold, dp - self.person_threshold)
         if s < 0.0:
+            return s
+        # Every leash point is within half the leash of an end, so the field there is at least
+        # (dp + dr - length) / 2: when that leaves the leash more slack than s, s is the min.
+        if 0.5 * (dp + dr - math.hypot(rx - px, ry - py)) - self.leash_threshold >= s:
             return s
         return min(s, self.leash_slack(px, py, rx, ry))

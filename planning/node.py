@@ -27,7 +27,7 @@ from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
 from planning.config import PlanningConfig
-from planning.global_planner import GlobalPath, plan_global, robot_goal
+from planning.global_planner import GlobalPath, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.safe_plan import (
@@ -208,8 +208,8 @@ class PlanningNode(Node):
         goal_key = (self.goal.goal_id, self.goal.x, self.goal.y, self.goal.theta)
         if not self._needs_global_plan(q, goal_key, now):
             return
-        goal_q = robot_goal(self.goal.x, self.goal.y, self.goal.theta, self.params)
-        self.path = plan_global(self.grid, q, goal_q, self.params, self.cfg.global_planner)
+        goal = PersonGoal(self.goal.x, self.goal.y, self.goal.tolerance, self.goal.theta)
+        self.path = plan_global(self.grid, q, goal, self.params, self.cfg.global_planner)
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
@@ -232,10 +232,12 @@ class PlanningNode(Node):
         p = self.path
         msg = global_path_lcmt()
         msg.utime, msg.goal_id, msg.status = now, self.goal.goal_id, p.status
-        msg.reason, msg.planner = p.reason[:200], p.planner
+        msg.reason, msg.planner, msg.note = p.reason[:200], p.planner, p.note[:200]
         msg.plan_time_ms, msg.length = p.plan_time_ms, p.length
+        msg.time_estimate_s = p.time_estimate_s if p.ok else 0.0
         msg.num_points = len(p.waypoints)
         msg.x, msg.y, msg.theta, msg.phi, msg.l = (p.waypoints[:, i].tolist() for i in range(5))
+        msg.t = p.times.tolist()
         msg.valid = p.ok
         return msg
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from core.model import TAUT, Q, U, person_position, rates
 from core.occupancy_map import OccupancyGrid
@@ -16,12 +17,13 @@ from planning.global_planner import (
     STATUS_OK,
     STATUS_UNREACHABLE,
     GlobalPlannerConfig,
+    PersonGoal,
     robot_goal,
 )
 from tests.conftest import SCENARIOS
 from tests.planning.pair_checks import min_clearances, replay_person_error
 
-CONFIG = GlobalPlannerConfig(time_limit=20.0)
+CONFIG = GlobalPlannerConfig(max_expansions=10**6)  # the lattice's whole reach
 
 
 def test_tractrix_matches_the_taut_model():
@@ -51,7 +53,7 @@ def test_astar_finds_the_paper_map_path_to_the_corridor_end():
     m = scenario.model
     q0 = scenario.initial_q()
     goal = robot_goal(12.5, 4.7, 0.0, m)  # through the 1.5 m doorway to the corridor's end
-    path = astar_baseline(grid, q0, goal, m, CONFIG)
+    path = astar_baseline(grid, q0, PersonGoal(12.5, 4.7, 0.5, 0.0), m, CONFIG)
     assert path.status == STATUS_OK, path.reason
     end = path.waypoints[-1]
     assert abs(end[0] - goal[0]) <= 0.5 * STEP_X and abs(end[1] - goal[1]) <= 0.5 * STEP_Y
@@ -63,12 +65,15 @@ def test_astar_finds_the_paper_map_path_to_the_corridor_end():
     assert leash >= CONFIG.leash_clearance
     assert replay_person_error(path.waypoints, path.modes, m) < 0.01
     assert path.length >= goal[0] - q0[0] - STEP_X
+    assert path.cost == path.time_estimate_s == pytest.approx(path.times[-1])
+    assert path.cost > 0.0
 
 
 def test_astar_cannot_pass_the_side_doorway():
     scenario, grid = load()
     m = scenario.model
     g = scenario.goal
-    path = astar_baseline(grid, scenario.initial_q(), robot_goal(g.x, g.y, g.theta, m), m, CONFIG)
+    goal = PersonGoal(g.x, g.y, g.tolerance, g.theta)
+    path = astar_baseline(grid, scenario.initial_q(), goal, m, CONFIG)
     assert path.status == STATUS_UNREACHABLE
     assert "exhausted" in path.reason

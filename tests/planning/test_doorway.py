@@ -13,6 +13,7 @@ from planning.global_planner import (
     STATUS_OK,
     STATUS_UNREACHABLE,
     GlobalPlannerConfig,
+    PersonGoal,
     plan_global,
     robot_goal,
 )
@@ -27,18 +28,18 @@ CORRIDOR_Y = (3.8, 5.6)
 def load():
     scenario = Scenario.load(SCENARIOS / "paper_doorway")
     g = scenario.goal
-    goal = robot_goal(g.x, g.y, g.theta, scenario.model)
+    goal = PersonGoal(g.x, g.y, g.tolerance, g.theta)
     return scenario, OccupancyGrid.load(scenario.map_path), scenario.initial_q(), goal
 
 
 def test_hybrid_plan_passes_the_side_doorway_with_a_slack_phase():
     scenario, grid, q0, goal = load()
     m = scenario.model
-    config = GlobalPlannerConfig(time_limit=20.0)
+    config = GlobalPlannerConfig()
     path = plan_global(grid, q0, goal, m, config)
     assert path.status == STATUS_OK, path.reason
     w, modes = path.waypoints, path.modes
-    np.testing.assert_allclose(w[-1], goal)
+    np.testing.assert_allclose(w[-1], robot_goal(goal.x, goal.y, goal.theta, m))
     robot, person, leash = min_clearances(grid, w)
     assert robot >= m.robot_radius + config.margin
     assert person >= m.person_radius + config.margin
@@ -63,16 +64,17 @@ def test_hybrid_plan_passes_the_side_doorway_with_a_slack_phase():
 
 def test_taut_only_plan_cannot_pass_the_side_doorway():
     scenario, grid, q0, goal = load()
-    config = GlobalPlannerConfig(time_limit=3.0, taut_only=True)
+    config = GlobalPlannerConfig(taut_only=True)
     path = plan_global(grid, q0, goal, scenario.model, config)
     assert path.status == STATUS_UNREACHABLE
-    assert "no path found" in path.reason
+    assert path.reason.startswith(("no route for the pair", "no path found within"))
 
 
 def test_taut_only_plan_reaches_the_corridor_end():
     # The same taut-only planner does solve the part a rigid guide can do.
     scenario, grid, q0, _ = load()
-    config = GlobalPlannerConfig(time_limit=10.0, taut_only=True)
-    path = plan_global(grid, q0, robot_goal(12.5, 4.7, 0.0, scenario.model), scenario.model, config)
+    config = GlobalPlannerConfig(taut_only=True)
+    leg = PersonGoal(12.5, 4.7, 0.5, 0.0)
+    path = plan_global(grid, q0, leg, scenario.model, config)
     assert path.status == STATUS_OK, path.reason
     assert not np.any(path.modes == SLACK)

@@ -1,5 +1,7 @@
-"""The OMPL global planner: valid, model-consistent paths on the bundled maps, and a clear
-status for a goal in a wall, an invalid start and an unreachable goal."""
+"""The global planner: valid, model-consistent, timed paths on the bundled maps and on small
+maps drawn here (a straight doorway, a 90 deg corridor junction, a furnished room, a dead end,
+a goal beside a wall), the goal semantics (any heading, an infeasible heading relaxed with a
+note, goal in a wall, off the map, no passage), avoided discs, and determinism."""
 
 from __future__ import annotations
 
@@ -9,22 +11,28 @@ import numpy as np
 import pytest
 
 from core.config import ConfigError, from_dict
-from core.model import SLACK, TAUT
+from core.model import SLACK, TAUT, Q, person_position
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from planning.global_planner import (
     STATUS_GOAL_IN_COLLISION,
+    STATUS_GOAL_OFF_MAP,
+    STATUS_NO_PASSAGE,
     STATUS_OK,
     STATUS_START_INVALID,
     STATUS_UNREACHABLE,
     GlobalPlannerConfig,
+    PersonGoal,
     plan_global,
     robot_goal,
 )
+from planning.lattice_planner import GOAL_RADIUS_SHARE
+from scenarios.draw_maps import draw
 from tests.conftest import SCENARIOS
 from tests.planning.pair_checks import min_clearances, persons, replay_person_error
 
-CONFIG = GlobalPlannerConfig(time_limit=5.0)  # generous: tests must not depend on speed
+CONFIG = GlobalPlannerConfig()  # lockstep budgets: expansion counts, no clock
+MODEL = Scenario.load(SCENARIOS / "open_room").model
 
 
 def load(name: str) -> tuple[Scenario, OccupancyGrid]:
@@ -32,14 +40,57 @@ def load(name: str) -> tuple[Scenario, OccupancyGrid]:
     return scenario, OccupancyGrid.load(scenario.map_path)
 
 
-def mission(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+def person_goal(scenario: Scenario, *, heading: bool = True) -> PersonGoal:
     g = scenario.goal
-    return scenario.initial_q(), robot_goal(g.x, g.y, g.theta, scenario.model)
+    return PersonGoal(g.x, g.y, g.tolerance, g.theta if heading else None)
+
+
+def with_blocks(grid: OccupancyGrid, blocks: list[tuple[float, float, float, float]]):
+    """The grid with the rectangles (x0, x1, y0, y1) [m] made occupied (furniture)."""
+    occ = grid.occupied.copy()
+    r = grid.resolution
+    for x0, x1, y0, y1 in blocks:
+        occ[round(y0 / r) : round(y1 / r), round(x0 / r) : round(x1 / r)] = True
+    return OccupancyGrid(occ, r, grid.origin, name=grid.name)
+
+
+def straight_door(gap: float) -> OccupancyGrid:
+    """Two 6.6 m x 7.6 m rooms, a wall at x 6.8..7.0 with a door `gap` wide centred on y = 4."""
+    rooms = [(0.2, 6.8, 0.2, 7.8), (7.0, 13.8, 0.2, 7.8), (6.8, 7.0, 4 - gap / 2, 4 + gap / 2)]
+    return draw((14.0, 8.0), rooms, f"door_{gap}")
+
+
+def junction(width: float) -> OccupancyGrid:
+    """A corridor `width` wide east along y = 1, then north at x = 10 after a 90 deg corner."""
+    return draw(
+        (11.0, 11.0), [(0.2, 10.0, 1.0, 1.0 + width), (10.0 - width, 10.0, 1.0, 10.0)], "junction"
+    )
+
+
+def check_path(grid, path, q0, goal: PersonGoal, cfg=CONFIG) -> None:
+    """Clear, consistent with core.model, timed, and ending with the person at the goal."""
+    assert path.status == STATUS_OK, path.reason
+    w, m = path.waypoints, MODEL
+    assert w.shape[1] == 5 and len(w) == len(path.modes) == len(path.times) >= 2
+    np.testing.assert_allclose(w[0], q0)
+    robot, person, leash = min_clearances(grid, w)
+    assert robot >= m.robot_radius + cfg.margin
+    assert person >= m.person_radius + cfg.margin
+    assert leash >= cfg.leash_clearance
+    assert np.all(w[:, 4] <= m.leash_length + 1e-9) and np.all(w[:, 4] >= m.min_leash - 1e-9)
+    steps = np.hypot(*np.diff(w[:, :2], axis=0).T)
+    assert steps.max() <= cfg.waypoint_spacing + 1e-9
+    assert path.length == pytest.approx(steps.sum(), rel=1e-6)
+    assert set(np.unique(path.modes)) <= {SLACK, TAUT}
+    assert replay_person_error(w, path.modes, m) < 0.01
+    assert np.all(np.diff(path.times) >= 0.0) and path.times[0] == 0.0
+    assert path.time_estimate_s == path.cost == pytest.approx(path.times[-1])
+    end = persons(w[-1:])[0]
+    assert math.hypot(end[0] - goal.x, end[1] - goal.y) <= GOAL_RADIUS_SHARE * goal.tolerance
 
 
 def test_robot_goal_is_l0_ahead_of_the_person_goal():
-    scenario, _ = load("open_room")
-    q = robot_goal(7.5, 4.0, math.pi / 2, scenario.model)
+    q = robot_goal(7.5, 4.0, math.pi / 2, MODEL)
     np.testing.assert_allclose(q, [7.5, 5.2, math.pi / 2, 0.0, 1.2], atol=1e-12)
     np.testing.assert_allclose(persons(q[None])[0], [7.5, 4.0], atol=1e-12)
 
@@ -47,48 +98,73 @@ def test_robot_goal_is_l0_ahead_of_the_person_goal():
 @pytest.mark.parametrize("name", ["open_room", "straight_corridor"])
 def test_path_is_clear_consistent_and_ends_at_the_goal(name):
     scenario, grid = load(name)
-    q0, goal = mission(scenario)
+    q0, goal = scenario.initial_q(), person_goal(scenario)
     path = plan_global(grid, q0, goal, scenario.model, CONFIG)
-    assert path.status == STATUS_OK, path.reason
-    w = path.waypoints
-    assert w.shape[1] == 5 and len(w) == len(path.modes) >= 2
-    np.testing.assert_allclose(w[0], q0)
-    np.testing.assert_allclose(w[-1], goal)
-    m = scenario.model
-    robot, person, leash = min_clearances(grid, w)
-    assert robot >= m.robot_radius + CONFIG.margin
-    assert person >= m.person_radius + CONFIG.margin
-    assert leash >= CONFIG.leash_clearance
-    assert np.all(w[:, 4] <= m.leash_length + 1e-9) and np.all(w[:, 4] >= m.min_leash - 1e-9)
-    steps = np.hypot(*np.diff(w[:, :2], axis=0).T)
-    assert steps.max() <= CONFIG.waypoint_spacing + 1e-9
-    assert path.length == pytest.approx(steps.sum(), rel=1e-6)
+    check_path(grid, path, q0, goal)
+    np.testing.assert_allclose(path.waypoints[-1], robot_goal(goal.x, goal.y, goal.theta, MODEL))
+    assert path.note == "" and path.reason == ""
     # A straight-line guide in open space: no detour beyond a few percent.
-    assert path.length <= 1.05 * np.hypot(*(goal[:2] - q0[:2]))
-    assert set(np.unique(path.modes)) <= {SLACK, TAUT}
-    assert replay_person_error(w, path.modes, m) < 0.01
+    assert path.length <= 1.05 * np.hypot(*(path.waypoints[-1, :2] - q0[:2]))
+    # The time is the person's walk at the comfortable speed: nothing else happens here.
+    walk = np.hypot(*np.diff(persons(path.waypoints), axis=0).T).sum()
+    assert path.time_estimate_s == pytest.approx(walk / CONFIG.comfortable_speed)
 
 
 def test_slack_start_is_planned_from_where_the_person_stands():
     scenario, grid = load("open_room")
-    q0, goal = mission(scenario)
-    q0 = q0.copy()
+    q0, goal = scenario.initial_q().copy(), person_goal(scenario)
     q0[4] = 0.8  # the person stands 0.8 m behind the robot
     path = plan_global(grid, q0, goal, scenario.model, CONFIG)
-    assert path.status == STATUS_OK, path.reason
+    check_path(grid, path, q0, goal)
     assert path.modes[0] == SLACK
     np.testing.assert_allclose(persons(path.waypoints[:2]), persons(q0[None]).repeat(2, 0))
-    assert replay_person_error(path.waypoints, path.modes, scenario.model) < 0.01
 
 
-def test_goal_in_a_wall_is_reported():
-    scenario, grid = load("paper_doorway")
-    q0, _ = mission(scenario)
-    goal = robot_goal(10.0, 3.0, 0.0, scenario.model)  # person inside the corridor's wall
+def test_any_heading_goal_ends_where_the_route_arrives():
+    scenario, grid = load("open_room")
+    q0, goal = scenario.initial_q(), person_goal(scenario, heading=False)
     path = plan_global(grid, q0, goal, scenario.model, CONFIG)
+    check_path(grid, path, q0, goal)
+    assert path.note == ""
+    # Straight on from a start that faces the goal: no turn at the end.
+    assert abs(path.waypoints[-1, 2] - q0[2]) < 0.05
+
+
+def test_infeasible_heading_is_relaxed_to_the_nearest_feasible_one_and_said():
+    grid = draw((11.0, 7.0), [(0.2, 9.8, 0.2, 5.8)], "room")
+    q0 = np.array([2.5, 3.0, 0.0, 0.0, 1.2])
+    goal = PersonGoal(7.5, 5.3, 0.5, math.pi / 2)  # the robot l0 ahead would be in the wall
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)
+    assert path.note.startswith("heading 1.57 infeasible: planned to heading ")
+    final_heading = float(path.note.split("planned to heading ")[1].split(",")[0])
+    assert abs(math.cos(final_heading)) > 0.9  # along the wall, not into it
+    assert path.waypoints[-1, 2] == pytest.approx(final_heading, abs=0.005)
+
+
+def test_goal_in_a_wall_is_reported_with_its_coordinates():
+    scenario, grid = load("paper_doorway")
+    path = plan_global(grid, scenario.initial_q(), PersonGoal(10.0, 3.0), MODEL, CONFIG)
     assert path.status == STATUS_GOAL_IN_COLLISION
-    assert "goal in collision" in path.reason and "person" in path.reason
+    assert path.reason.startswith("goal (10.00, 3.00) in collision") and "person" in path.reason
     assert len(path.waypoints) == 0
+
+
+def test_goal_off_the_map_is_reported():
+    scenario, grid = load("paper_doorway")
+    path = plan_global(grid, scenario.initial_q(), PersonGoal(25.0, 4.0), MODEL, CONFIG)
+    assert path.status == STATUS_GOAL_OFF_MAP
+    assert "(25.00, 4.00) is off the map" in path.reason
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.5])
+def test_no_passage_wide_enough_for_the_person_is_found_by_the_2d_wave(gap):
+    grid = straight_door(gap)  # 0.5 m: the person (0.4 m) fits, not with its margins
+    q0 = np.array([3.0, 4.0, 0.0, 0.0, 1.2])
+    path = plan_global(grid, q0, PersonGoal(11.0, 4.0), MODEL, CONFIG)
+    assert path.status == STATUS_NO_PASSAGE
+    assert path.reason.startswith("no passage wide enough for the person")
+    assert "(1.80, 4.00)" in path.reason and "(11.00, 4.00)" in path.reason
 
 
 @pytest.mark.parametrize(
@@ -96,50 +172,135 @@ def test_goal_in_a_wall_is_reported():
 )
 def test_invalid_start_is_reported(bad):
     scenario, grid = load("paper_doorway")
-    _, goal = mission(scenario)
-    path = plan_global(grid, bad, goal, scenario.model, CONFIG)
+    path = plan_global(grid, bad, person_goal(scenario), MODEL, CONFIG)
     assert path.status == STATUS_START_INVALID
     assert path.reason.startswith("start")
 
 
-def two_rooms(gap: float) -> OccupancyGrid:
-    """Two 4 m x 4 m rooms joined by a doorway `gap` wide (0 for none)."""
-    res = 0.05
-    occ = np.ones((100, 180), dtype=bool)
-    occ[10:90, 10:90] = False
-    occ[10:90, 90 + 4 : 170 + 4] = False
-    if gap > 0:
-        half = round(gap / res / 2)
-        occ[50 - half : 50 + half, 90 : 90 + 4] = False
-    return OccupancyGrid(occ, res, (0.0, 0.0), name="two_rooms")
+@pytest.mark.parametrize("gap", [0.8, 1.0])
+def test_straight_doorway_on_the_line_to_the_goal_is_passed_directly(gap):
+    grid = straight_door(gap)
+    q0 = np.array([3.0, 4.0, 0.0, 0.0, 1.2])
+    goal = PersonGoal(11.0, 4.0, 0.5, 0.0)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)
+    h = persons(path.waypoints)
+    assert np.all(np.diff(h[:, 0]) > -1e-9)  # never back: straight through the door
+    assert np.all(np.abs(h[:, 1] - 4.0) < 0.05)
+    assert np.all(path.modes == TAUT)
 
 
-def test_goal_behind_a_wall_is_unreachable_at_once():
-    scenario, _ = load("open_room")
-    m = scenario.model
-    grid = two_rooms(0.0)
-    q0 = np.array([3.0, 2.5, 0.0, 0.0, 1.2])
-    path = plan_global(grid, q0, robot_goal(6.5, 2.5, 0.0, m), m, CONFIG)
+@pytest.mark.parametrize("width", [1.4, 1.6])
+def test_corridor_junction_is_turned_taut_without_detour(width):
+    grid = junction(width)
+    q0 = np.array([2.5, 1.0 + width / 2, 0.0, 0.0, 1.2])
+    goal = PersonGoal(10.0 - width / 2, 8.0, 0.5, math.pi / 2)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)
+    assert np.all(path.modes == TAUT)
+    h = persons(path.waypoints)
+    walk = np.hypot(*np.diff(h, axis=0).T).sum()
+    corner = (10.0 - width / 2, 1.0 + width / 2)  # the corridors' centre lines meet here
+    along = math.dist(h[0], corner) + math.dist(corner, (goal.x, goal.y))
+    assert walk <= 1.05 * along
+    # Never back along either corridor: at most a swing out of the turn (measured 11-17 cm).
+    for axis in (0, 1):
+        assert np.max(np.maximum.accumulate(h[:, axis]) - h[:, axis]) < 0.25
+
+
+def test_junction_too_narrow_for_the_pair_is_said_at_once():
+    # 1.2 m: the person's centre keeps 0.3 m from each wall, so it has a 0.6 m lane, and the
+    # robot l0 ahead of it cannot turn into the other corridor (taut or slack): the person's
+    # 2-D wave passes, the pair's lattice is exhausted within a few hundred states.
+    grid = junction(1.2)
+    q0 = np.array([2.5, 1.6, 0.0, 0.0, 1.2])
+    path = plan_global(grid, q0, PersonGoal(9.4, 8.0, 0.5, math.pi / 2), MODEL, CONFIG)
     assert path.status == STATUS_UNREACHABLE
-    assert "no passage wide enough for the person" in path.reason
+    assert path.reason.startswith("no route for the pair: the person has a passage")
 
 
-def test_swapped_order_in_a_dead_end_is_unreachable_within_the_limit():
+def test_furnished_room_takes_the_direct_gap():
+    room = draw((12.0, 8.0), [(0.2, 11.8, 0.2, 7.8)], "furnished")
+    # Tables and shelves across the way: gaps 1.1 m on the line to the goal, 1.4 m elsewhere.
+    tables = [(5.0, 5.6, 0.2, 3.45), (5.0, 5.6, 4.55, 6.4)]
+    shelves = [(8.0, 8.8, 1.4, 3.4), (8.0, 8.8, 4.8, 7.8)]
+    grid = with_blocks(room, tables + shelves)
+    q0 = np.array([2.5, 4.0, 0.0, 0.0, 1.2])
+    goal = PersonGoal(10.0, 4.0, 0.5, 0.0)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)
+    h = persons(path.waypoints)
+    assert np.all(np.abs(h[:, 1] - 4.0) < 0.3)  # the direct gaps, not the far ones
+    assert path.length <= 1.05 * math.dist(q0[:2], path.waypoints[-1, :2])
+
+
+def test_dead_end_on_the_line_is_avoided_for_the_way_round():
+    rooms = [(0.2, 4.8, 0.2, 9.8), (11.2, 15.8, 0.2, 9.8)]
+    corridors = [(4.8, 11.0, 3.2, 4.8), (4.8, 11.2, 8.0, 9.6)]  # the lower one ends blind
+    grid = draw((16.0, 10.0), rooms + corridors, "dead_end")
+    q0 = np.array([2.5, 4.0, 0.0, 0.0, 1.2])
+    goal = PersonGoal(13.5, 4.0, 0.5, 0.0)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)
+    h = persons(path.waypoints)
+    in_dead_end = (h[:, 0] > 6.0) & (h[:, 0] < 11.0) & (h[:, 1] < 5.0)
+    assert not in_dead_end.any()
+    assert h[:, 1].max() > 8.0  # through the upper corridor
+
+
+def test_avoided_discs_keep_the_person_out():
+    scenario, grid = load("open_room")
+    q0, goal = scenario.initial_q(), person_goal(scenario)
+    straight = plan_global(grid, q0, goal, MODEL, CONFIG)
+    mid = persons(straight.waypoints)[len(straight.waypoints) // 2]
+    disc = (float(mid[0]), float(mid[1]), 0.6)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG, avoid=[disc])
+    check_path(grid, path, q0, goal)
+    # The person's path, sampled densely between waypoints, stays outside the disc.
+    h = persons(path.waypoints)
+    t = np.linspace(0.0, 1.0, 11)[:, None, None]
+    dense = (h[:-1] + t * (h[1:] - h[:-1])).reshape(-1, 2)
+    assert np.hypot(dense[:, 0] - disc[0], dense[:, 1] - disc[1]).min() >= disc[2] - 1e-9
+    assert path.cost > straight.cost
+
+
+def test_same_query_same_path_whatever_ran_before():
+    scenario, grid = load("paper_doorway")
+    q0, goal = scenario.initial_q(), person_goal(scenario)
+    first = plan_global(grid, q0, goal, MODEL, CONFIG)
+    other, other_grid = load("straight_corridor")
+    plan_global(other_grid, other.initial_q(), person_goal(other), MODEL, CONFIG)
+    plan_global(grid, q0, PersonGoal(5.0, 8.0), MODEL, CONFIG)
+    second = plan_global(grid, q0, goal, MODEL, CONFIG)
+    assert first.ok and np.array_equal(first.waypoints, second.waypoints)
+    assert np.array_equal(first.modes, second.modes) and first.cost == second.cost
+
+
+def test_ompl_option_repeats_its_path_after_other_plans():
+    scenario, grid = load("paper_doorway")
+    q0, goal = scenario.initial_q(), PersonGoal(12.5 - 1.2, 4.7, 0.5, 0.0)  # the first leg
+    cfg = GlobalPlannerConfig(planner="rrtconnect", time_limit=5.0)
+    first = plan_global(grid, q0, goal, MODEL, cfg)
+    plan_global(grid, q0, PersonGoal(5.0, 8.0), MODEL, cfg)
+    second = plan_global(grid, q0, goal, MODEL, cfg)
+    check_path(grid, first, q0, goal, cfg)
+    assert np.array_equal(first.waypoints, second.waypoints)
+
+
+def test_swapped_order_in_a_dead_end_is_unreachable_within_the_budget():
     # A 0.7 m tunnel off a room: robot and person each fit, but not side by side, so the
     # robot (which leads) can never end up between the person and the way out.
-    scenario, _ = load("open_room")
-    m = scenario.model
     occ = np.ones((100, 200), dtype=bool)
     occ[10:90, 10:90] = False  # room, x 0.5..4.5
     occ[43:57, 90:180] = False  # tunnel y 2.15..2.85, x 4.5..9.0
     grid = OccupancyGrid(occ, 0.05, (0.0, 0.0), name="dead_end")
     q0 = np.array([3.0, 2.5, 0.0, 0.0, 1.2])
-    goal = robot_goal(8.5, 2.5, math.pi, m)  # person deep inside, robot toward the room
-    path = plan_global(grid, q0, goal, m, GlobalPlannerConfig(time_limit=1.0))
+    cfg = GlobalPlannerConfig(max_expansions=2000)
+    path = plan_global(grid, q0, PersonGoal(8.5, 2.5, 0.5, math.pi), MODEL, cfg)
     assert path.status == STATUS_UNREACHABLE
-    assert path.reason.startswith("no path found within 1.00 s")
-    reachable = plan_global(grid, q0, robot_goal(7.3, 2.5, 0.0, m), m, CONFIG)
-    assert reachable.status == STATUS_OK, reachable.reason
+    assert path.reason.startswith("no path found within 2000 expansions")
+    reachable = plan_global(grid, q0, PersonGoal(6.1, 2.5, 0.5, 0.0), MODEL, cfg)
+    check_path(grid, reachable, q0, PersonGoal(6.1, 2.5, 0.5, 0.0), cfg)
 
 
 def test_config_loads_from_a_mapping_and_rejects_bad_values():
@@ -149,20 +310,36 @@ def test_config_loads_from_a_mapping_and_rejects_bad_values():
         from_dict(GlobalPlannerConfig, {"planner": "dijkstra"}, "planning")
     with pytest.raises(ConfigError):
         from_dict(GlobalPlannerConfig, {"max_pull_angle": 2.0}, "planning")
+    with pytest.raises(ConfigError):
+        from_dict(GlobalPlannerConfig, {"heuristic_weight": 0.5}, "planning")
 
 
 def test_start_inside_the_margin_is_planned_out_with_the_margin_left():
     scenario, grid = load("straight_corridor")  # free y in [1.0, 3.0]
-    q0, goal = mission(scenario)
+    q0, goal = scenario.initial_q().copy(), person_goal(scenario)
     m = scenario.model
-    q0 = q0.copy()
     # Robot and person (behind it, same y) 0.09 m beyond their footprints from the lower wall:
     # inside the 0.05 m margin plus the 0.05 m discretisation pad, outside the footprints.
     q0[1] = 1.0 + m.robot_radius + 0.09
     path = plan_global(grid, q0, goal, m, CONFIG)
     assert path.status == STATUS_OK, path.reason
-    assert "inside the clearance margin" in path.reason
+    assert "inside the clearance margin" in path.note
     robot, person, _ = min_clearances(grid, path.waypoints)
     assert min(robot, person) >= m.robot_radius
     q0[1] = 1.0 + m.robot_radius - 0.02  # the footprints themselves reach into the wall
     assert plan_global(grid, q0, goal, m, CONFIG).status == STATUS_START_INVALID
+
+
+def test_times_charge_slack_moves_and_switches():
+    scenario, grid = load("open_room")
+    q0, goal = scenario.initial_q().copy(), person_goal(scenario)
+    q0[4] = 0.8
+    path = plan_global(grid, q0, goal, scenario.model, CONFIG)
+    assert path.ok
+    w, modes, t = path.waypoints, path.modes, path.times
+    k = int(np.argmax(modes == TAUT))  # the first taut waypoint: the switch
+    robot_walk = np.hypot(*np.diff(w[: k + 1, :2], axis=0).T).sum()
+    assert t[k] == pytest.approx(robot_walk / CONFIG.reposition_speed)
+    h = np.column_stack(person_position(Q(*w[k : k + 2].T)))
+    step = math.dist(h[0], h[1]) / CONFIG.comfortable_speed
+    assert t[k + 1] - t[k] == pytest.approx(step + CONFIG.switch_penalty_s)

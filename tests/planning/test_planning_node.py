@@ -152,7 +152,7 @@ def test_straying_from_the_path_replans_it():
     feeder.q[:2] = (5.0, 5.3)  # 0.6 m beside the path in the first room: still free
     rt.run_for(0.3)
     assert node.replans == 1  # within replan_distance (0.8 m): keep the path
-    feeder.q[:2] = (5.5, 6.0)  # 1.3 m off: replan from here
+    feeder.q[:2] = (5.0, 6.5)  # 1.4 m off: replan from here
     rt.run_for(0.3)
     assert node.replans == 2 and paths[-1].status == 0
-    assert abs(paths[-1].x[0] - 5.5) < 0.2 and abs(paths[-1].y[0] - 6.0) < 0.2
+    assert abs(paths[-1].x[0] - 5.0) < 0.2 and abs(paths[-1].y[0] - 6.5) < 0.2

@@ -1,0 +1,393 @@
+"""Hybrid A* over a lattice of the pair's motion primitives (issue 10; the paper's A* made fast
+the way Nav2's Smac Hybrid-A* is): the default global search.
+
+A search state is the taut pair: the person's position (continuous) and the leash direction
+psi = psi_start + k * dpsi on `heading_bins` headings; states are merged in bins of
+`cell_size` x `cell_size` x one heading. Edges are exact motions of `core.model`
+(`planning.pair_motions`):
+- taut primitives: the person walks `primitive_length` on a straight line or on an arc turning
+  1..3 heading bins, never tighter than the taut turning radius l0 / tan(max_pull_angle), the
+  robot l0 ahead on the tangent; cost = the person's path / comfortable_speed;
+- slack repositionings: the person stands while the robot walks round it to another leash
+  direction (15..180 deg); cost = the robot's path / reposition_speed + 2 switch penalties;
+- from a slack start, the robot's walk out to the leash length at any heading;
+- to the goal: a Dubins shot of the taut person (checked like every edge) from any state
+  within `shot_range`, the arrival of a state in the goal region, or a last slack
+  repositioning to the final configuration (`planning.goal_config`).
+The cost is therefore the pair's time to goal. The heuristic is the person's walking distance
+to the goal over the inflated map (`planning.person_reach`, a 2-D Dijkstra) at the comfortable
+speed: a lower bound, so with `heuristic_weight` 1 the route found is the cheapest on the
+lattice. Edges are checked lazily, when their end is taken from the open list (most pushed
+edges never are). Ties break by insertion order: the search, and the path, are a function of
+its inputs; only `deadline` (real-time mode) can cut it short by the clock.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from core.model import SLACK, TAUT, ModelParams
+from core.se2 import wrap_angle
+from planning.goal_config import FinalConfig
+from planning.pair_motions import PairMotions, turn_radius
+from planning.person_reach import PersonReach
+
+if TYPE_CHECKING:
+    from planning.global_planner import GlobalPlannerConfig
+
+MAX_TURN_BINS = 3  # taut primitives turn by up to this many heading bins [-]
+REPOSITION_TURNS = (2, 4, 8, 12, 16, 20, 24)  # slack repositionings, in 48ths of a turn [-]
+GOAL_RADIUS_SHARE = 0.3  # a state with the person this share of the tolerance from the goal
+#                          has arrived [-]
+CLOCK_EVERY = 64  # expansions between two reads of the clock in real-time mode [-]
+
+# Edge kinds, as stored with each search state.
+_START, _TAUT, _REPOSITION, _SHOT, _FINAL, _BUNDLE = range(6)
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    samples: list[tuple] | None  # (robot x, robot y, person x, person y, mode), start to end
+    final_q: np.ndarray | None  # the exact final q when the search ended on a given one
+    reason: str  # why there is no path, or a note on the one found
+    expansions: int
+
+
+def arc_pose(px: float, py: float, psi: float, kappa: float, s: float) -> tuple:
+    """The person's pose after walking s [m] from (px, py, psi) on curvature kappa [1/m]."""
+    if kappa == 0.0:
+        return px + s * math.cos(psi), py + s * math.sin(psi), psi
+    h = psi + kappa * s
+    return px + (math.sin(h) - math.sin(psi)) / kappa, py - (math.cos(h) - math.cos(psi)) / kappa, h
+
+
+class LatticeSearch:
+    def __init__(
+        self,
+        motions: PairMotions,
+        params: ModelParams,
+        cfg: GlobalPlannerConfig,
+        reach: PersonReach,
+        final: FinalConfig,
+        tolerance: float,
+        q_start: np.ndarray,
+        person_start: tuple[float, float],
+        deadline: float | None,
+    ) -> None:
+        self.m = motions
+        self.fp = motions.fp
+        self.cfg = cfg
+        self.reach = reach
+        self.final = final
+        self.q_start = q_start
+        self.deadline = deadline
+        self.l0 = params.leash_length
+        self.n_bins = cfg.heading_bins
+        self.dpsi = 2.0 * math.pi / cfg.heading_bins
+        self.psi0 = float(q_start[2] - q_start[3])
+        self.person_start = person_start
+        self.goal_radius = GOAL_RADIUS_SHARE * tolerance
+        radius = turn_radius(params, cfg.max_pull_angle)
+        # (heading bins turned, curvature, person path length) per taut primitive.
+        self.primitives = [(0, 0.0, cfg.primitive_length)]
+        for turn in range(1, MAX_TURN_BINS + 1):
+            length = max(cfg.primitive_length, radius * turn * self.dpsi)
+            for sign in (1, -1):
+                self.primitives.append((sign * turn, sign * turn * self.dpsi / length, length))
+        scale = self.n_bins / 48.0
+        self.reposition_turns = sorted(
+            {round(sign * t * scale) for t in REPOSITION_TURNS for sign in (1, -1)} - {0},
+            key=lambda turn: (abs(turn), turn),
+        )
+        # The clear final heading nearest each whole degree (free-heading goals).
+        self.nearest_heading = (
+            [final.nearest_heading(math.radians(d)) for d in range(360)] if final.headings else []
+        )
+        self.inv_speed = 1.0 / cfg.comfortable_speed
+        self.weight = cfg.heuristic_weight * self.inv_speed
+        self.tie = itertools.count()
+
+    # --- geometry ---------------------------------------------------------------------------
+    def psi(self, k: int) -> float:
+        return self.psi0 + k * self.dpsi
+
+    def robot(self, px: float, py: float, psi: float) -> tuple[float, float]:
+        return px + self.l0 * math.cos(psi), py + self.l0 * math.sin(psi)
+
+    def key(self, px: float, py: float, k: int) -> tuple[int, int, int]:
+        c = self.cfg.cell_size
+        return math.floor(px / c), math.floor(py / c), k % self.n_bins
+
+    def taut_clear(self, px: float, py: float, psi: float, kappa: float, length: float) -> bool:
+        """The taut primitive, sphere-traced: the pair's points move at most `sweep` times the
+        person's path, so a sample's clearance bounds the step to the next."""
+        fp, m = self.fp, self.m
+        s = 0.0
+        while True:
+            x, y, h = arc_pose(px, py, psi, kappa, s)
+            slack = m.pose_slack(x, y, h, self.l0)
+            if slack < 0.0:
+                return False
+            if s >= length:
+                return True
+            s = min(s + max(slack + 0.5 * fp.step, fp.step) / m.sweep, length)
+
+    def in_goal_region(self, px: float, py: float) -> bool:
+        gx, gy = self.final.person
+        return math.hypot(px - gx, py - gy) <= self.goal_radius
+
+    # --- search ------------------------------------------------------------------------------
+    def run(self) -> SearchResult:
+        cfg, final = self.cfg, self.final
+        px0, py0 = self.person_start
+        # states[i] = (px, py, k, parent, edge kind, edge data)
+        states: list[tuple] = [(px0, py0, 0, -1, _START, None)]
+        heap: list[tuple] = []
+        closed: set[tuple[int, int, int]] = set()
+        taut_start = self.q_start[4] >= self.l0 - 1e-6
+        if taut_start:
+            self.push(heap, 0.0, (px0, py0, 0, -1, _START, None))
+        else:
+            r0 = (float(self.q_start[0]), float(self.q_start[1]))
+            for k in range(self.n_bins):
+                r1 = self.robot(px0, py0, self.psi(k))
+                cost = math.dist(r0, r1) / cfg.reposition_speed + cfg.switch_penalty_s
+                self.push(heap, cost, (px0, py0, k, 0, _REPOSITION, (r0, r1, False)))
+        shot_tried: set[tuple[int, int, int]] = set()
+        best_shot: tuple[float, int] | None = None
+        expansions = 0
+        while heap:
+            _, _, g, entry = heapq.heappop(heap)
+            px, py, k, parent, kind, _ = entry
+            if kind == _BUNDLE:
+                g_parent = g - self.reposition_cost(0.0, self.reposition_turns[0] * self.dpsi)
+                self.expand_repositionings(heap, closed, g_parent, px, py, k, parent)
+                continue
+            if kind != _FINAL and kind != _SHOT and self.key(px, py, k) in closed:
+                continue
+            checked = self.check(entry, states)
+            if checked is None:
+                continue
+            entry, extra = checked
+            if extra > 0.0:  # a repositioning that had to tuck in: dearer than pushed
+                self.push(heap, g + extra, entry, h=0.0 if kind == _FINAL else None)
+                continue
+            if kind in (_SHOT, _FINAL):
+                states.append(entry)
+                return self.result(states, len(states) - 1, expansions, "")
+            index = 0 if parent < 0 else len(states)
+            if parent >= 0:
+                states.append(entry)
+            closed.add(self.key(px, py, k))
+            expansions += 1
+            if expansions > cfg.max_expansions or (
+                self.deadline is not None
+                and expansions % CLOCK_EVERY == 0
+                and time.perf_counter() > self.deadline
+            ):
+                break
+            psi = self.psi(k)
+            if self.in_goal_region(px, py):
+                if final.psi is None and final.leash >= self.l0 - 1e-9:
+                    return self.result(states, index, expansions, "")
+                if (
+                    final.leash >= self.l0 - 1e-9
+                    and abs(wrap_angle(psi - final.psi)) <= 0.5 * self.dpsi + 1e-9
+                ):
+                    return self.result(states, index, expansions, "")
+                if not cfg.taut_only:
+                    r0, r1 = self.robot(px, py, psi), self.final_robot(px, py)
+                    cost = math.dist(r0, r1) / cfg.reposition_speed + cfg.switch_penalty_s
+                    self.push(heap, g + cost, (px, py, k, index, _FINAL, (r0, r1, False)), h=0.0)
+            # One shot per 2 x 2 cells and 2 headings: neighbours' shots mostly agree.
+            c2 = 2.0 * cfg.cell_size
+            shot_key = (math.floor(px / c2), math.floor(py / c2), (k % self.n_bins) // 2)
+            if shot_key not in shot_tried:
+                shot_tried.add(shot_key)
+                shot = self.shot(px, py, psi)
+                if shot is not None:
+                    length, target = shot
+                    cost = g + length * self.inv_speed
+                    self.push(heap, cost, (*target[:2], k, index, _SHOT, target), h=0.0)
+                    if best_shot is None or cost < best_shot[0]:
+                        best_shot = (cost, index)
+            self.expand(heap, closed, g, px, py, k, psi, index)
+        if best_shot is not None:
+            # Out of budget with a route to the goal in hand: the best one found.
+            cost, index = best_shot
+            target = self.shot_target(*states[index][:2], self.psi(states[index][2]))
+            states.append((target[0], target[1], states[index][2], index, _SHOT, target))
+            note = f"search budget spent after {expansions} expansions: best route found so far"
+            return self.result(states, len(states) - 1, expansions, note)
+        if not heap:
+            reason = (
+                "no route for the pair: the person has a passage, but the taut and slack "
+                f"motions of the pair exhaust the lattice after {expansions} expansions"
+            )
+        elif expansions > cfg.max_expansions:
+            reason = f"no path found within {cfg.max_expansions} expansions"
+        else:
+            reason = f"no path found within {cfg.time_limit:.2f} s ({expansions} expansions)"
+        return SearchResult(None, None, reason, expansions)
+
+    def push(self, heap: list, g: float, entry: tuple, h: float | None = None) -> None:
+        if h is None:
+            h = self.heuristic(entry[0], entry[1], self.psi(entry[2]))
+            if h == math.inf:
+                return
+        heapq.heappush(heap, (g + h, next(self.tie), g, entry))
+
+    def heuristic(self, px: float, py: float, psi: float) -> float:
+        """A lower bound on the time to goal (times heuristic_weight): the person's 2-D walk;
+        near the goal, Smac-style, at least the obstacle-free Dubins path to the final heading,
+        unless a slack repositioning (its switch penalties at least) turns the pair cheaper."""
+        walk = self.reach.distance(px, py)
+        gx, gy = self.final.person
+        if walk == math.inf or abs(gx - px) + abs(gy - py) > self.cfg.shot_range:
+            return walk * self.weight
+        if self.final.psi is not None:
+            dubins = self.m.dubins_length((px, py, psi, self.l0), (gx, gy, self.final.psi))
+            switches = 1.0  # the last repositioning
+        else:
+            bearing = math.atan2(gy - py, gx - px)
+            dubins = min(
+                self.m.dubins_length((px, py, psi), (gx, gy, self.final_heading(h)))
+                for h in (bearing, psi)
+            )
+            switches = 2.0  # a repositioning on the way
+        penalty = switches * self.cfg.switch_penalty_s * self.cfg.comfortable_speed
+        return max(walk, min(dubins, walk + penalty)) * self.weight
+
+    def expand(self, heap, closed, g, px, py, k, psi, index) -> None:
+        cfg = self.cfg
+        fp = self.fp
+        for j, (turn, kappa, length) in enumerate(self.primitives):
+            x, y, h = arc_pose(px, py, psi, kappa, length)
+            # Ends in a wall are dropped at once; the edge itself is traced when taken.
+            if fp.person_slack(x, y) < 0.0 or fp.robot_slack(*self.robot(x, y, h)) < 0.0:
+                continue
+            if self.key(x, y, k + turn) not in closed:
+                self.push(heap, g + length * self.inv_speed, (x, y, k + turn, index, _TAUT, j))
+        if cfg.taut_only:
+            return
+        # The repositionings all keep the person (and so h) where it is: one entry, at the
+        # cheapest one's cost, stands for them until it is taken (most never are).
+        cheapest = self.reposition_cost(psi, self.psi(k + self.reposition_turns[0]))
+        self.push(heap, g + cheapest, (px, py, k, index, _BUNDLE, None))
+
+    def reposition_cost(self, psi0: float, psi1: float) -> float:
+        chord = 2.0 * self.l0 * abs(math.sin(0.5 * (psi1 - psi0)))
+        return chord / self.cfg.reposition_speed + 2.0 * self.cfg.switch_penalty_s
+
+    def expand_repositionings(self, heap, closed, g, px, py, k, index) -> None:
+        r0 = self.robot(px, py, self.psi(k))
+        for turn in self.reposition_turns:
+            if self.key(px, py, k + turn) in closed:
+                continue
+            r1 = self.robot(px, py, self.psi(k + turn))
+            cost = self.reposition_cost(self.psi(k), self.psi(k + turn))
+            self.push(heap, g + cost, (px, py, k + turn, index, _REPOSITION, (r0, r1, False)))
+
+    def check(self, entry: tuple, states: list) -> tuple[tuple, float] | None:
+        """(the entry, the cost it has beyond what was pushed) when its edge is clear, None
+        when blocked. A repositioning's entry gains its corners (tucked in: dearer)."""
+        px, py, k, parent, kind, data = entry
+        if kind in (_START, _SHOT):
+            return entry, 0.0
+        if kind == _TAUT:
+            ppx, ppy, pk = states[parent][:3]
+            _, kappa, length = self.primitives[data]
+            clear = self.taut_clear(ppx, ppy, self.psi(pk), kappa, length)
+            return (entry, 0.0) if clear else None
+        r0, r1, done = data[:3]
+        if done:
+            return entry, 0.0
+        corners = self.m.reposition(px, py, r0, r1)
+        if corners is None:
+            return None
+        path = sum(math.dist(a, b) for a, b in itertools.pairwise(corners))
+        extra = (path - math.dist(r0, r1)) / self.cfg.reposition_speed
+        return (px, py, k, parent, kind, (r0, r1, True, corners)), extra
+
+    def final_robot(self, px: float, py: float) -> tuple[float, float]:
+        psi, ell = self.final.psi, self.final.leash
+        return px + ell * math.cos(psi), py + ell * math.sin(psi)
+
+    def shot_target(self, px: float, py: float, psi: float) -> tuple[float, float, float]:
+        gx, gy = self.final.person
+        if self.final.psi is not None:
+            return gx, gy, self.final.psi
+        bearing = math.atan2(gy - py, gx - px)
+        if self.m.pose_slack(gx, gy, bearing, self.l0) >= 0.0:
+            return gx, gy, bearing  # straight on when the pair fits there that way
+        return gx, gy, self.final_heading(bearing)
+
+    def final_heading(self, psi: float) -> float:
+        """The clear final heading nearest psi (to the degree), for a free-heading goal."""
+        return self.nearest_heading[int(math.degrees(psi) % 360.0) % 360]
+
+    def shot(self, px: float, py: float, psi: float) -> tuple[float, tuple] | None:
+        """(person path length, target) of a clear Dubins shot of the taut person to the goal,
+        None when it is out of range, behind something, or blocked."""
+        gx, gy = self.final.person
+        d = math.hypot(gx - px, gy - py)
+        if d > self.cfg.shot_range or d < 1e-6:
+            return None
+        if self.final.psi is not None and self.final.leash < self.l0 - 1e-9:
+            return None  # a slack final configuration is reached by a repositioning
+        # The person's 2-D walk much longer than the straight line: a wall is in the way.
+        if self.reach.distance(px, py) > 1.2 * d + 2.0 * self.cfg.cell_size:
+            return None
+        target = self.shot_target(px, py, psi)
+        a, b = (px, py, psi, self.l0), (*target, self.l0)
+        if not self.m.dubins_clear(a, b):
+            return None
+        return self.m.dubins_length(a, b), target
+
+    # --- the path ---------------------------------------------------------------------------
+    def result(self, states: list, index: int, expansions: int, note: str) -> SearchResult:
+        chain = []
+        while index >= 0:
+            chain.append(states[index])
+            index = states[index][3]
+        chain.reverse()
+        spacing = self.cfg.waypoint_spacing
+        samples: list[tuple] = []
+        final_q = None
+        for prev, cur in itertools.pairwise(chain):
+            px, py, k = prev[:3]
+            kind, data = cur[4], cur[5]
+            if kind == _TAUT:
+                _, kappa, length = self.primitives[data]
+                n = max(1, math.ceil(length * self.m.sweep / spacing))
+                for i in range(n):
+                    x, y, h = arc_pose(px, py, self.psi(k), kappa, i / n * length)
+                    samples.append((*self.robot(x, y, h), x, y, TAUT))
+            elif kind == _SHOT:
+                a, b = (px, py, self.psi(k), self.l0), (*data, self.l0)
+                samples += self.m.expand_dubins(a, b, spacing)
+            else:  # a slack repositioning (or the final one): the person stands
+                corners = data[3]
+                for r0, r1 in itertools.pairwise(corners):
+                    samples += self.m.expand_robot_move(cur[0], cur[1], r0, r1, spacing)
+        end = chain[-1]
+        if end[4] == _SHOT:
+            robot = self.robot(end[0], end[1], end[5][2])
+            mode = TAUT
+        elif end[4] == _FINAL:
+            robot = end[5][1]
+            mode = SLACK
+        else:
+            robot = self.robot(end[0], end[1], self.psi(end[2]))
+            mode = TAUT if end[4] != _REPOSITION else SLACK
+        samples.append((robot[0], robot[1], end[0], end[1], mode))
+        if end[4] in (_SHOT, _FINAL) and self.final.psi is not None:
+            final_q = np.array([robot[0], robot[1], self.final.psi, 0.0, math.dist(robot, end[:2])])
+        return SearchResult(samples, final_q, note, expansions)
