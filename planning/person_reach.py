@@ -57,7 +57,6 @@ class PersonReach:
         resolution: float,  # coarse cell size [m]
     ) -> None:
         k = max(1, round(resolution / grid.resolution))
-        self._k = k
         self._cell = k * grid.resolution
         self._ox, self._oy = grid.origin
         h, w = grid.height, grid.width
@@ -66,28 +65,10 @@ class PersonReach:
         padded[:h, :w] = person_field >= threshold
         free = padded.reshape(hc, k, wc, k).any(axis=(1, 3))
         self._hc, self._wc = hc, wc
-        self.free = free
-        index = np.full(free.shape, -1, dtype=np.int64)
-        index[free] = np.arange(int(free.sum()))
-        rows, cols, weights = [], [], []
-        for dr, dc, crossed in _MOVES:
-            ok = free & _shifted(free, dr, dc)
-            for cr, cc in crossed:  # no corner cutting
-                ok &= _shifted(free, cr, cc)
-            src = index[ok]
-            dst = _shifted(index, dr, dc, fill=-1)[ok]
-            rows.append(src)
-            cols.append(dst)
-            weights.append(np.full(src.size, self._cell * math.hypot(dr, dc)))
-        n = int(free.sum())
         dist = np.full(free.shape, np.inf)
         goal_cell = self.cell(*goal)
         if goal_cell is not None and free[goal_cell]:
-            graph = csr_matrix(
-                (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                shape=(n, n),
-            )
-            dist[free] = dijkstra(graph, directed=True, indices=int(index[goal_cell]))
+            dist[free] = _walk(free, self._cell, goal_cell)
         self.distance_grid = dist
         self._flat: list[float] = dist.ravel().tolist()
 
@@ -99,6 +80,10 @@ class PersonReach:
             return row, col
         return None
 
+    def cell_center(self, row: int, col: int) -> tuple[float, float]:
+        """The world point at the centre of a coarse cell."""
+        return self._ox + (col + 0.5) * self._cell, self._oy + (row + 0.5) * self._cell
+
     def distance(self, x: float, y: float) -> float:
         """The person's walking distance from (x, y) to the goal [m]; inf if it cannot."""
         row = math.floor((y - self._oy) / self._cell)  # as `cell`: `//` rounds differently
@@ -108,11 +93,31 @@ class PersonReach:
         return math.inf
 
 
-def _shifted(a: np.ndarray, dr: int, dc: int, fill=False) -> np.ndarray:
-    """b[r, c] = a[r + dr, c + dc] (fill outside)."""
-    out = np.full(a.shape, fill, dtype=a.dtype)
-    h, w = a.shape
-    out[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)] = a[
-        max(0, dr) : h - max(0, -dr), max(0, dc) : w - max(0, -dc)
-    ]
-    return out
+def _walk(free: np.ndarray, cell: float, goal: tuple[int, int]) -> np.ndarray:
+    """Dijkstra from `goal` over the free cells (in row-major order of `free`): every free cell
+    has one slot per move in a fixed-width CSR graph, an infinite weight where the move is
+    blocked (no sorting or conversion: the graph is built in a few vectorised steps)."""
+    h, w = free.shape
+    pad = 2  # moves reach 2 cells: a frame of blocked cells keeps every index in range
+    wp = w + 2 * pad
+    framed = np.zeros((h + 2 * pad, wp), dtype=bool)
+    framed[pad:-pad, pad:-pad] = free
+    flat = framed.ravel()
+    index = np.full(flat.size, -1, dtype=np.int64)
+    cells = np.flatnonzero(flat)
+    index[cells] = np.arange(cells.size)
+    targets = np.empty((cells.size, len(_MOVES)), dtype=np.int64)
+    weights = np.empty((cells.size, len(_MOVES)))
+    for j, (dr, dc, crossed) in enumerate(_MOVES):
+        ok = flat[cells + dr * wp + dc]
+        for cr, cc in crossed:  # no corner cutting
+            ok &= flat[cells + cr * wp + cc]
+        targets[:, j] = np.where(ok, index[cells + dr * wp + dc], np.arange(cells.size))
+        weights[:, j] = np.where(ok, cell * math.hypot(dr, dc), np.inf)
+    n = cells.size
+    graph = csr_matrix(
+        (weights.ravel(), targets.ravel(), np.arange(0, n * len(_MOVES) + 1, len(_MOVES))),
+        shape=(n, n),
+    )
+    source = int(index[(goal[0] + pad) * wp + goal[1] + pad])
+    return dijkstra(graph, directed=True, indices=source)
