@@ -47,6 +47,7 @@ REPOSITION_TURNS = (2, 4, 8, 12, 16, 20, 24)  # slack repositionings, in 48ths o
 GOAL_RADIUS_SHARE = 0.3  # a state with the person this share of the tolerance from the goal
 #                          has arrived [-]
 CLOCK_EVERY = 64  # expansions between two reads of the clock in real-time mode [-]
+SHORTCUT_TRIES = 8  # Dubins shortcuts tried from each state of the path [-]
 
 # Edge kinds, as stored with each search state.
 _START, _TAUT, _REPOSITION, _SHOT, _FINAL, _BUNDLE = range(6)
@@ -352,6 +353,38 @@ class LatticeSearch:
         return self.m.dubins_length(a, b), target
 
     # --- the path ---------------------------------------------------------------------------
+    def pose(self, state: tuple) -> tuple[float, float, float]:
+        """(x_h, y_h, psi) of a search state."""
+        return (*state[:2], state[5][2] if state[4] == _SHOT else self.psi(state[2]))
+
+    def smoothed(self, chain: list) -> list[tuple]:
+        """(from pose, to pose, state) per edge, each taut run of lattice primitives shortcut
+        by the clear Dubins curve from a state to the farthest later one of the run that it
+        reaches (tried from the far end, SHORTCUT_TRIES at most): the lattice's alternating
+        arcs become straight lines and full turns, never longer (a Dubins curve is the
+        shortest path of the taut person between two poses)."""
+        poses = [self.pose(c) for c in chain]
+        taut = [c[4] in (_TAUT, _SHOT) for c in chain]
+        out = []
+        i = 0
+        while i < len(chain) - 1:
+            j = i + 1
+            if taut[j]:
+                end = j
+                while end + 1 < len(chain) and taut[end + 1]:
+                    end += 1
+                for far in range(end, max(i + 1, end - SHORTCUT_TRIES), -1):
+                    if far > i + 1 and self.m.dubins_clear((*poses[i], self.l0), poses[far]):
+                        j = far
+                        break
+            if j > i + 1 or chain[j][4] == _SHOT:
+                shot = (*poses[j][:2], chain[j][2], i, _SHOT, poses[j])
+                out.append((poses[i], poses[j], shot))
+            else:
+                out.append((poses[i], poses[j], chain[j]))
+            i = j
+        return out
+
     def result(self, states: list, index: int, expansions: int, note: str) -> SearchResult:
         chain = []
         while index >= 0:
@@ -361,18 +394,16 @@ class LatticeSearch:
         spacing = self.cfg.waypoint_spacing
         samples: list[tuple] = []
         final_q = None
-        for prev, cur in itertools.pairwise(chain):
-            px, py, k = prev[:3]
+        for a, b, cur in self.smoothed(chain):
             kind, data = cur[4], cur[5]
-            if kind == _TAUT:
+            if kind == _SHOT:
+                samples += self.m.expand_dubins((*a, self.l0), (*b, self.l0), spacing)
+            elif kind == _TAUT:
                 _, kappa, length = self.primitives[data]
                 n = max(1, math.ceil(length * self.m.sweep / spacing))
                 for i in range(n):
-                    x, y, h = arc_pose(px, py, self.psi(k), kappa, i / n * length)
+                    x, y, h = arc_pose(*a, kappa, i / n * length)
                     samples.append((*self.robot(x, y, h), x, y, TAUT))
-            elif kind == _SHOT:
-                a, b = (px, py, self.psi(k), self.l0), (*data, self.l0)
-                samples += self.m.expand_dubins(a, b, spacing)
             else:  # a slack repositioning (or the final one): the person stands
                 corners = data[3]
                 for r0, r1 in itertools.pairwise(corners):
