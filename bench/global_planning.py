@@ -31,6 +31,7 @@ from planning.person_reach import PersonReach
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOM_SIZE = 20.0  # the p95 target holds for maps up to this size [m]
+FAR_CLEARANCE = 0.6  # the building's farthest goal keeps this far from walls [m]
 # The reference: the lattice at weight 1 on twice the headings and half the cells, and BIT*.
 REFERENCE_LATTICE = {"heuristic_weight": 1.0, "heading_bins": 72, "cell_size": 0.1}
 
@@ -77,13 +78,18 @@ def padded(grid: OccupancyGrid, size: float) -> OccupancyGrid:
 
 def building_queries(map_path: Path, base: Query, pad: float) -> list[Query]:
     """The scenario's start and goal on the whole building map, and from the same start to the
-    farthest place the person can walk to; both again on the map padded to pad x pad m."""
+    farthest place the person can walk to that leaves the pair room (FAR_CLEARANCE from walls);
+    both again on the map padded to pad x pad m."""
     grid = OccupancyGrid.load(map_path)
     m, cfg = base.scenario.model, GlobalPlannerConfig()
     fp = Footprint(grid, m, cfg.margin, cfg.leash_clearance)
     px, py = base.scenario.person_start_xy()
     wave = PersonReach(grid, grid.blocked_distance, fp.person_threshold, (px, py), 0.1)
-    dist = np.where(np.isfinite(wave.distance_grid), wave.distance_grid, -1.0)
+    rows, cols = np.indices(wave.distance_grid.shape)
+    cx, cy = wave.cell_center(rows, cols)
+    roomy = grid.distance_at(cx, cy, blocked=True) >= FAR_CLEARANCE
+    reachable = np.isfinite(wave.distance_grid) & roomy
+    dist = np.where(reachable, wave.distance_grid, -1.0)
     row, col = np.unravel_index(int(np.argmax(dist)), dist.shape)
     far = wave.cell_center(int(row), int(col))
     far_goal = PersonGoal(round(far[0], 2), round(far[1], 2), base.goal.tolerance, None)
@@ -91,7 +97,8 @@ def building_queries(map_path: Path, base: Query, pad: float) -> list[Query]:
     for g in (grid, padded(grid, pad)):
         tag = f"{g.width * g.resolution:.0f} m"
         out.append(Query(f"building {tag}: {base.name}", g, base.q0, base.goal, base.scenario))
-        out.append(Query(f"building {tag}: farthest", g, base.q0, far_goal, base.scenario))
+        if reachable.any():
+            out.append(Query(f"building {tag}: farthest", g, base.q0, far_goal, base.scenario))
     return out
 
 
