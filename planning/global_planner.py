@@ -18,8 +18,15 @@ compare on equal terms): the pair's time to goal = the person's path at `comfort
 while taut + the robot's path at `reposition_speed` while slack + `switch_penalty_s` per
 taut/slack switch, on the exact edges. `times` gives that clock at every waypoint.
 
-Chosen by measurement (bench/global_planning.py): the lattice search over the OMPL planners
-(the figures are in README's results table and bench/out/global_planning.json).
+Chosen by measurement (bench/global_planning.py on the 20-scenario suite, 2 shared cores at
+load ~25, so the times are inflated several-fold): the lattice solved 19/20 with a cost at the
+median 1.00x (max 1.10x) of the best of two 10 s optimizing runs (the lattice at weight 1 on a
+finer lattice, OMPL BIT*), deterministically; OMPL RRT-Connect 17/20 (some queries only some
+seeds) at median 1.22x (max 2.58x) and a path that changes with the seed; the paper's A* 6/20
+(taut only). Weight 1.3: on the suite 2.1x fewer expansions than weight 1 for +1.4 % mean cost;
+1.6 saved 16 % more expansions for up to +19 % (s_bend). 32 headings instead of 48: 29 % fewer
+expansions, worst cost 1.113x of the best vs 1.103x; 64: more expansions and 1.147x (an early
+sweep, before the 2-D wave had knight moves).
 """
 
 from __future__ import annotations
