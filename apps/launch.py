@@ -56,6 +56,8 @@ class LauncherNode(MissionNode):
                 self.outcome_reason = f"process {name} exited with code {code}"
 
     def display(self) -> None:
+        for event in self.take_events():  # each on a line of its own, above the progress
+            print(("\r" if self._tty else "") + event.ljust(100), flush=True)
         if not self.started:
             line = f"waiting for {', '.join(sorted(self._waiting_for))} ..."
         else:

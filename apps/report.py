@@ -52,7 +52,8 @@ def write_report(
 
 _REPORT_CHANNELS = (
     "sim_ground_truth", "guide_goal", "map", "local_plan", "global_path", "interface",
-    "robot_pose", "human_state", "leash_tension", "status_control", "hybrid_state",
+    "robot_pose", "human_state", "leash_tension", "status_control", "status_planning",
+    "hybrid_state",
 )  # fmt: skip
 
 

@@ -43,6 +43,8 @@ def run_mission(
     while not done():
         rt.run_for(PROGRESS_EVERY_S, stop=done)
         if progress is not None:
+            for event in mission.take_events():
+                progress(event)
             progress(mission.progress_line())
     rt.stop()
     wall = time.perf_counter() - wall0
@@ -76,6 +78,7 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument("--runs-dir", default=str(RUNS_DIR))
     args = ap.parse_args(argv)
     scenario = Scenario.load(args.scenario)
+    validate_sections(scenario)  # before a run folder is made for a mission that cannot start
     seed = scenario.seed if args.seed is None else args.seed
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     write_run_info(run_dir, scenario, seed, "lockstep")

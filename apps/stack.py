@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from core.cli import UserError
 from core.node import Node
+from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 
 
 def validate_sections(scenario: Scenario) -> None:
-    """Check every process's section of the scenario up front, so a typo stops the launch
-    with one line naming the file and key instead of a dead child process."""
+    """Check every process's section of the scenario, and the start against the map, up
+    front, so a typo or a start inside a wall stops the launch with one line naming the file
+    instead of a dead child process."""
     from control.config import ControlConfig
     from perception.config import PerceptionConfig
     from planning.config import PlanningConfig
@@ -18,6 +20,7 @@ def validate_sections(scenario: Scenario) -> None:
     for name, cls in (("sim", SimConfig), ("perception", PerceptionConfig),
                       ("planning", PlanningConfig), ("control", ControlConfig)):  # fmt: skip
         scenario.section(name, cls)
+    scenario.check_start(OccupancyGrid.load(scenario.map_path))
 
 
 def build_nodes(scenario: Scenario, seed: int, *, with_sim: bool = True) -> list[Node]:

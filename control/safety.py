@@ -71,7 +71,12 @@ _ACTIONS = {
 }
 
 #: Plan statuses that mean "stop" (local_plan_lcmt.status).
-_STOP_STATUS = {1: Override.PLAN_SAFE_STOP, 2: Override.GOAL_REACHED, 3: Override.NO_PATH}
+_STOP_STATUS = {
+    local_plan_lcmt.SAFE_STOP: Override.PLAN_SAFE_STOP,
+    local_plan_lcmt.GOAL_REACHED: Override.GOAL_REACHED,
+    local_plan_lcmt.NO_PATH: Override.NO_PATH,
+    local_plan_lcmt.UNREACHABLE: Override.NO_PATH,
+}
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,9 @@
 """The mission monitor (the launcher's node): publishes the scenario's goal and decides when a
-guided mission is over — the person reached the goal, a collision, a timeout.
+guided mission is over — the person reached the goal, a collision, a timeout, or the goal is
+unreachable (planning says so with `local_plan_lcmt.UNREACHABLE`: a goal inside a wall, off
+the map or behind no passage wide enough; transient planning failures are retried, not final).
+It also collects what planning reports in its heartbeat (a relaxed goal, recoveries) as
+events for the terminal.
 
 In simulation it judges by `sim_ground_truth` (evaluation only; the stack never reads it); on a
 real robot, where there is no ground truth, by perception's `human_state`.
@@ -7,11 +11,12 @@ real robot, where there is no ground truth, by perception's `human_state`.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
 from core.node import Node
-from core.scenario import Scenario
+from core.scenario import Goal, Scenario
 from core.services import status_channel
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
@@ -28,6 +33,27 @@ class Outcome:
     SUCCESS = "success"
     TIMEOUT = "timeout"
     COLLISION = "collision"
+    UNREACHABLE = "unreachable"
+
+
+PLAN_STATUS_NAMES = {
+    local_plan_lcmt.OK: "ok",
+    local_plan_lcmt.SAFE_STOP: "safe-stop",
+    local_plan_lcmt.GOAL_REACHED: "goal",
+    local_plan_lcmt.NO_PATH: "no-path",
+    local_plan_lcmt.UNREACHABLE: "unreachable",
+}
+
+
+def goal_message(goal: Goal, goal_id: int, utime: int) -> guide_goal_lcmt:
+    """The `guide_goal_lcmt` of a scenario goal (theta omitted: any heading)."""
+    msg = guide_goal_lcmt()
+    msg.utime, msg.goal_id = utime, goal_id
+    msg.x, msg.y, msg.tolerance = goal.x, goal.y, goal.tolerance
+    msg.has_theta = goal.theta is not None
+    msg.theta = 0.0 if goal.theta is None else goal.theta
+    msg.valid = True
+    return msg
 
 
 @dataclass
@@ -58,6 +84,10 @@ class MissionNode(Node):
         self._start_utime: int | None = None
         self._plan_times: list[int] = []
         self._person: tuple[float, float] | None = None
+        self.events: list[str] = []  # lines for the terminal, oldest first (see take_events)
+        self._events_taken = 0
+        self._planning_note = ""
+        self._recoveries_seen = 0
         self.every(1.0, self.publish_goal)
         self.every(MONITOR_RATE_HZ, self.monitor, name="monitor")
         self.subscribe("hybrid_state", self.on_hybrid_state)
@@ -75,17 +105,37 @@ class MissionNode(Node):
 
     def on_peer_status(self, msg: process_status_lcmt) -> None:
         self._waiting_for.discard(msg.name)
+        if msg.name == "planning":
+            self._planning_events(msg.detail)
+
+    def _planning_events(self, detail_json: str) -> None:
+        """A new goal note (what the planner relaxed) and each new recovery become events."""
+        try:
+            detail = json.loads(detail_json or "{}")
+        except json.JSONDecodeError:
+            return
+        note = detail.get("goal_note") or ""
+        if note and note != self._planning_note:
+            self.events.append(f"planning: {note}")
+        self._planning_note = note
+        count = int(detail.get("recovery_count", 0))
+        recent = detail.get("recoveries", [])
+        for r in recent[max(0, len(recent) - (count - self._recoveries_seen)) :]:
+            self.events.append(
+                f"planning: recovery {r.get('kind')} at t={r.get('t', 0.0):.1f}s: {r.get('reason')}"
+            )
+        self._recoveries_seen = max(self._recoveries_seen, count)
+
+    def take_events(self) -> list[str]:
+        """The events not taken yet (the terminal prints each once)."""
+        new = self.events[self._events_taken :]
+        self._events_taken = len(self.events)
+        return new
 
     def publish_goal(self) -> None:
         if not self.started:
             return
-        g = self.scenario.goal
-        msg = guide_goal_lcmt()
-        msg.utime = self.now_utime()
-        msg.goal_id = GOAL_ID
-        msg.x, msg.y, msg.theta, msg.tolerance = g.x, g.y, g.theta, g.tolerance
-        msg.valid = True
-        self.publish("guide_goal", msg)
+        self.publish("guide_goal", goal_message(self.scenario.goal, GOAL_ID, self.now_utime()))
 
     def on_ground_truth(self, gt: sim_ground_truth_lcmt) -> None:
         self._person = (gt.person_x, gt.person_y)
@@ -107,9 +157,9 @@ class MissionNode(Node):
     def on_local_plan(self, msg: local_plan_lcmt) -> None:
         self._plan_times.append(self.now_utime())
         del self._plan_times[:-20]
-        self.progress.plan_status = {0: "ok", 1: "safe-stop", 2: "goal", 3: "no-path"}.get(
-            msg.status, str(msg.status)
-        )
+        self.progress.plan_status = PLAN_STATUS_NAMES.get(msg.status, str(msg.status))
+        if msg.status == local_plan_lcmt.UNREACHABLE and self.started:
+            self._finish(Outcome.UNREACHABLE, msg.reason or "planning: goal unreachable")
 
     def monitor(self) -> None:
         if not self.started:

@@ -1,7 +1,8 @@
 """Metrics of a guided run, computed from its LCM log alone (DESIGN section 6, issue 7):
 success, time to goal, collisions, minimum clearances of robot, person and leash, slack
-episodes and the person's speed during them, solve-time and control-period statistics, and
-localization and tracking errors against the simulator's ground truth."""
+episodes and the person's speed during them, solve-time and control-period statistics,
+localization and tracking errors against the simulator's ground truth, and planning's
+recoveries and goal note. The runner adds `outcome` and `outcome_reason`."""
 
 from __future__ import annotations
 
@@ -124,7 +125,22 @@ def compute_metrics(
     status = log.last("status_control")
     if status is not None:
         out["control_status_detail"] = json.loads(status.detail or "{}")
+    out.update(_planning_report(log))
     return out
+
+
+def _planning_report(log: MissionLog) -> dict:
+    """Recoveries (time, kind, reason) and the goal note, from planning's last heartbeat."""
+    status = log.last("status_planning")
+    if status is None:
+        return {}
+    detail = json.loads(status.detail or "{}")
+    return {
+        "recoveries": detail.get("recoveries", []),
+        "recovery_count": int(detail.get("recovery_count", 0)),
+        "goal_note": detail.get("goal_note", ""),
+        "planning_unreachable": detail.get("unreachable", ""),
+    }
 
 
 def _rate(t: np.ndarray) -> float:

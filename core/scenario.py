@@ -8,6 +8,7 @@ of each process's parameters.
     person: {phi: 0.0, l: 1.2} # bearing in robot frame (0 = behind) [rad], distance [m]
                                # or absolute: {x: 0.3, y: 2.0}
     goal: {x: 17.0, y: 6.0, theta: 1.57, tolerance: 0.5}  # the person's destination [m, m, rad, m]
+                               # theta is optional: omitted, any final heading will do
     timeout_s: 120.0
     seed: 0
     model: {...}   # core.model.ModelParams overrides
@@ -28,6 +29,7 @@ import numpy as np
 
 from core.config import ConfigError, from_dict, load_yaml
 from core.model import ModelParams, Q, person_position
+from core.occupancy_map import OccupancyGrid
 from core.se2 import wrap_angle
 
 T = TypeVar("T")
@@ -54,7 +56,7 @@ class PersonStart:
 class Goal:
     x: float  # the person's destination [m]
     y: float  # [m]
-    theta: float = 0.0  # final heading of the pair [rad]
+    theta: float | None = None  # final heading of the pair [rad]; None = any heading
     tolerance: float = 0.5  # reached when the person is within this distance [m]
 
 
@@ -137,3 +139,24 @@ class Scenario:
 
     def person_start_xy(self) -> tuple[float, float]:
         return person_position(Q(*self.initial_q()))
+
+    def check_start(self, grid: OccupancyGrid) -> None:
+        """Raise ConfigError when the robot's or the person's start footprint overlaps a wall
+        (or unknown space, or leaves the map): no mission can start from there."""
+        px, py = self.person_start_xy()
+        for who, x, y, radius in (
+            ("robot", self.start.x, self.start.y, self.model.robot_radius),
+            ("person", float(px), float(py), self.model.person_radius),
+        ):
+            x_min, x_max, y_min, y_max = grid.extent
+            if not (x_min <= x < x_max and y_min <= y < y_max):
+                raise ConfigError(
+                    f"{self.path}: the {who} starts at ({x:.2f}, {y:.2f}), outside the map "
+                    f"(x {x_min:.2f}..{x_max:.2f}, y {y_min:.2f}..{y_max:.2f} m)"
+                )
+            clearance = float(grid.distance_at(x, y, blocked=True))
+            if clearance < radius:
+                raise ConfigError(
+                    f"{self.path}: the {who} starts inside a wall at ({x:.2f}, {y:.2f}): "
+                    f"{clearance:.2f} m from the nearest obstacle, its radius is {radius:.2f} m"
+                )

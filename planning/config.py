@@ -1,5 +1,6 @@
 """Configuration of the planning process (DESIGN section 4): the local MPC (both formulations),
-the obstacle selection for its constraints, the safe stop plan and the node's own timing.
+the obstacle selection for its constraints, the safe stop plan, the no-progress detector and
+the node's own timing.
 
 Read with `scenario.section("planning", PlanningConfig)`; every field has units and a default.
 The global planner's own section (`planning.global_planner` in a scenario) is its
@@ -84,6 +85,27 @@ class SafePlanConfig:
 
 
 @dataclass(frozen=True)
+class ProgressConfig:
+    """The no-progress detector and the recoveries it triggers (planning/progress.py)."""
+
+    window_s: float = 10.0  # progress is judged over this long [s]
+    min_advance_m: float = 0.1  # less than this along the plan in window_s is a stall [m]
+    back_m: float = 1.0  # the person is projected onto the plan from this far behind ...
+    ahead_m: float = 2.0  # ... to this far ahead of the progress so far [m]
+    avoid_radius: float = 0.5  # radius of a blocked place the next route must avoid [m]
+    avoid_ahead_m: float = 1.0  # the blocked place: this far ahead of the person on the plan [m]
+    max_avoid: int = 3  # blocked places remembered per goal (the oldest is forgotten) [-]
+
+    def __post_init__(self) -> None:
+        if self.window_s <= 0.0 or self.min_advance_m <= 0.0:
+            raise ValueError("window_s and min_advance_m must be positive")
+        if self.avoid_ahead_m <= self.avoid_radius or self.max_avoid < 0:
+            raise ValueError(
+                "need avoid_ahead_m > avoid_radius (the pair is not in it), max_avoid >= 0"
+            )
+
+
+@dataclass(frozen=True)
 class PlanningConfig:
     """The planning node: formulation, rates, staleness and replanning thresholds."""
 
@@ -97,6 +119,7 @@ class PlanningConfig:
     replan_distance: float = 0.8  # replan the global path when the robot strays this far [m]
     local: LocalMpcConfig = field(default_factory=LocalMpcConfig)
     safe: SafePlanConfig = field(default_factory=SafePlanConfig)
+    progress: ProgressConfig = field(default_factory=ProgressConfig)
     global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
 
     def __post_init__(self) -> None:

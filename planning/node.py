@@ -2,18 +2,30 @@
 and the 10 Hz local plan out.
 
 Each `plan` tick takes the newest hybrid state and, in this order, publishes a safe stop plan
-(status 1, with the reason) when there is no valid, fresh, finite state, no map or no goal;
-a goal-reached plan (status 2, zero inputs) when the person is within the goal's tolerance;
-a stop with status 3 when no global path exists; and otherwise the local MPC's plan (which
-is itself a safe stop when its solve failed or was late). The global path is replanned when
-the goal or the map changes or the robot strays from the path, and re-published at 1 Hz.
-The plan's utime is the hybrid state's; its knot times are relative to it.
+(SAFE_STOP, with the reason) when there is no valid, fresh, finite state, no map or no goal;
+a goal-reached plan (GOAL_REACHED, zero inputs) when the person is within the goal's
+tolerance; a stop with UNREACHABLE (and the global planner's reason) when the goal cannot be
+reached at all, or with NO_PATH while a global path is missing for a reason that may pass
+(retried every GLOBAL_RETRY_S); and otherwise the local MPC's plan (itself a safe stop when its
+solve failed or was late). The global path is replanned when the goal or the map changes or
+the robot strays from the path, and re-published at 1 Hz. The plan's utime is the hybrid
+state's; its knot times are relative to it.
+
+No stalls: while guiding, a `ProgressMonitor` watches the person's progress along the plan.
+When it stops (less than 0.1 m in 10 s by default) the node recovers instead of going on
+toggling: first it replans from the current state; if the pair stalls again, it marks the
+place ahead of the person as blocked (an `avoid` disc) and plans another route (dropping the
+marks again when no route avoids them). Each recovery is logged in the heartbeat's detail
+and counted in metrics.json. A goal the planner had to relax (another heading) is said there
+too, as `goal_note`.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,20 +38,109 @@ from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
+from planning import global_planner
 from planning.config import PlanningConfig
-from planning.global_planner import GlobalPath, plan_global, robot_goal
+from planning.footprint import Footprint
+from planning.global_planner import (
+    GlobalPath,
+    GlobalPlannerConfig,
+    endpoint_problem,
+    plan_global,
+    robot_goal,
+)
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
+from planning.progress import ProgressMonitor, Recovery
 from planning.safe_plan import (
     STATUS_GOAL_REACHED,
     STATUS_NO_PATH,
     STATUS_OK,
     STATUS_SAFE_STOP,
+    STATUS_UNREACHABLE,
     LocalPlanResult,
     safe_stop_plan,
 )
 
-GLOBAL_RETRY_S = 1.0  # a failed global plan is retried this often [s]
+GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
+MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
+
+
+# --- Adapter to the shared planning interface ----------------------------------------------
+# The agreed interface is plan_global(grid, q, PersonGoal, params, cfg, avoid=...) -> GlobalPath
+# with .note and distinct status codes for a goal in a wall, off the map and no passage. The
+# global planner on this branch still takes a robot goal q, has no avoid discs and no goal
+# relaxation, and one status for "no passage" and "no path within the time limit". Until the
+# interface lands, PersonGoal, plan_to_person_goal and definite_failure stand in for it here.
+RELAXED_HEADINGS = 16  # final headings tried when the asked one (or the natural one) collides
+
+
+@dataclass(frozen=True)
+class PersonGoal:
+    x: float  # the person's destination [m]
+    y: float  # [m]
+    tolerance: float = 0.5  # [m]
+    theta: float | None = None  # final heading of the pair; None = any heading
+
+
+def grid_with_discs(grid: OccupancyGrid, discs: Sequence[tuple[float, float, float]]):
+    """A copy of the grid with every disc (x, y, radius) marked occupied."""
+    occupied = grid.occupied.copy()
+    rows, cols = np.indices(occupied.shape)
+    cx, cy = grid.cell_center(rows, cols)
+    for x, y, r in discs:
+        occupied |= np.hypot(cx - x, cy - y) <= r
+    return OccupancyGrid(occupied, grid.resolution, grid.origin, grid.unknown, grid.name)
+
+
+def plan_to_person_goal(
+    grid: OccupancyGrid,
+    q_start: np.ndarray,
+    goal: PersonGoal,
+    params: ModelParams,
+    cfg: GlobalPlannerConfig,
+    *,
+    avoid: Sequence[tuple[float, float, float]] = (),
+) -> tuple[GlobalPath, str]:
+    """The global path to the person's goal and a note of what was relaxed ("" if nothing):
+    the asked heading, or with none the heading from the person to the goal, else the
+    nearest of RELAXED_HEADINGS whose final configuration is clear."""
+    planning_grid = grid_with_discs(grid, avoid) if avoid else grid
+    xh, yh = person_position(Q(*q_start))
+    wanted = goal.theta if goal.theta is not None else math.atan2(goal.y - yh, goal.x - xh)
+    offsets = sorted((2 * math.pi * k / RELAXED_HEADINGS for k in range(RELAXED_HEADINGS)),
+                     key=lambda a: abs(math.remainder(a, 2 * math.pi)))  # fmt: skip
+    fp = Footprint(planning_grid, params, cfg.margin, cfg.leash_clearance)
+    heading = wanted
+    for offset in offsets:
+        candidate = math.remainder(wanted + offset, 2 * math.pi)
+        if not endpoint_problem(fp, robot_goal(goal.x, goal.y, candidate, params), "goal"):
+            heading = candidate
+            break
+    path = plan_global(
+        planning_grid, q_start, robot_goal(goal.x, goal.y, heading, params), params, cfg
+    )
+    note = ""
+    if (
+        path.ok
+        and goal.theta is not None
+        and abs(math.remainder(heading - goal.theta, 2 * math.pi)) > 1e-9
+    ):
+        note = f"heading {goal.theta:.2f} infeasible: planned to heading {heading:.2f}"
+    return path, note
+
+
+def definite_failure(path: GlobalPath) -> bool:
+    """Whether the planner's failure is final for this goal and map (goal in a wall or off the
+    map, no passage wide enough), as opposed to one worth retrying (no path found in time)."""
+    if path.status == global_planner.STATUS_GOAL_IN_COLLISION:
+        return True
+    return path.status == global_planner.STATUS_UNREACHABLE and path.reason.startswith("no passage")
+
+
+def person_goal(msg: guide_goal_lcmt) -> PersonGoal:
+    """The PersonGoal a `guide_goal_lcmt` asks for (has_theta false: any heading)."""
+    theta = float(msg.theta) if msg.has_theta else None
+    return PersonGoal(float(msg.x), float(msg.y), float(msg.tolerance), theta)
 
 
 def local_plan_message(plan: LocalPlanResult, utime: int, plan_id: int) -> local_plan_lcmt:
@@ -74,19 +175,25 @@ class PlanningNode(Node):
         self.grid = grid
         self._grid_key: tuple | None = None
         self.state_msg: hybrid_state_lcmt | None = None
-        self.goal: guide_goal_lcmt | None = None
+        self.goal: PersonGoal | None = None
+        self.goal_id = 0
         self.path: GlobalPath | None = None
         self._path_goal: tuple | None = None
         self._path_utime = 0
-        self._path_attempt_utime: int | None = None
         self._path_msg: global_path_lcmt | None = None
+        self.goal_note = ""  # what the planner relaxed of the current goal, "" if nothing
+        self.unreachable = ""  # why the current goal cannot be reached, "" while it may be
         self.last_plan: LocalPlanResult | None = None
         self._last_plan_utime = 0
         self.plan_id = 0
         self.replans = 0
-        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0}
+        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0, "unreachable": 0}
         self.solve_times: deque[float] = deque(maxlen=200)
         self.last_reason = ""
+        self.progress = ProgressMonitor(cfg.progress)
+        self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
+        self.recoveries: list[Recovery] = []
+        self._stalls_in_a_row = 0
         self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True)
         self.subscribe("guide_goal", self.on_goal)
         self.subscribe("map", self.on_map)
@@ -103,7 +210,8 @@ class PlanningNode(Node):
         self.state_msg = msg
 
     def on_goal(self, msg: guide_goal_lcmt) -> None:
-        self.goal = msg if msg.valid else None
+        self.goal = person_goal(msg) if msg.valid else None
+        self.goal_id = msg.goal_id
 
     def on_map(self, msg: occupancy_grid_lcmt) -> None:
         if not msg.valid:
@@ -119,7 +227,8 @@ class PlanningNode(Node):
         if key != self._grid_key:
             self.grid = OccupancyGrid.from_lcm(msg)
             self._grid_key = key
-            self.path = None  # a new map invalidates the path
+            self.path = None  # a new map invalidates the path, and may make the goal reachable
+            self.unreachable = ""
 
     # --- the 10 Hz loop --------------------------------------------------------------------
     def plan(self) -> None:
@@ -146,10 +255,17 @@ class PlanningNode(Node):
             self._publish(plan, utime)
             return
         self._update_path(q, now)
+        if self.unreachable:
+            self._publish(
+                self._stop(q, mode, self.unreachable, now, status=STATUS_UNREACHABLE), utime
+            )
+            return
         if self.path is None or not self.path.ok:
             why = "no global path" if self.path is None else f"no global path: {self.path.reason}"
             self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
             return
+        self._watch_progress(q, utime * 1e-6, now)
+        assert self.path is not None
         plan = self.planner.solve(
             q, mode, self.path.waypoints, self.path.modes, self.grid, t_now=utime * 1e-6
         )
@@ -196,7 +312,7 @@ class PlanningNode(Node):
 
     def _publish(self, plan: LocalPlanResult, utime: int) -> None:
         self.plan_id += 1
-        self.counts[("ok", "safe_stop", "goal_reached", "no_path")[plan.status]] += 1
+        self.counts[("ok", "safe_stop", "goal_reached", "no_path", "unreachable")[plan.status]] += 1
         if plan.status != STATUS_OK:
             self.last_reason = plan.reason
         self.last_plan, self._last_plan_utime = plan, utime
@@ -205,23 +321,79 @@ class PlanningNode(Node):
     # --- global path -----------------------------------------------------------------------
     def _update_path(self, q: np.ndarray, now: int) -> None:
         assert self.goal is not None and self.grid is not None
-        goal_key = (self.goal.goal_id, self.goal.x, self.goal.y, self.goal.theta)
-        if not self._needs_global_plan(q, goal_key, now):
-            return
-        goal_q = robot_goal(self.goal.x, self.goal.y, self.goal.theta, self.params)
-        self.path = plan_global(self.grid, q, goal_q, self.params, self.cfg.global_planner)
+        goal_key = (self.goal_id, self.goal)
+        if goal_key != self._path_goal:
+            self.avoid.clear()  # blocked places belong to the goal they were found on
+            self._stalls_in_a_row = 0
+            self.unreachable = ""
+        if self._needs_global_plan(q, goal_key, now):
+            self._plan_path(q, now, goal_key)
+
+    def _plan_path(self, q: np.ndarray, now: int, goal_key: tuple) -> None:
+        """Plan from q; a plan around blocked places that fails is retried without them, and
+        only a definite failure without them makes the goal unreachable."""
+        assert self.goal is not None and self.grid is not None
+        cfg = self.cfg.global_planner
+        path, note = plan_to_person_goal(
+            self.grid, q, self.goal, self.params, cfg, avoid=self.avoid
+        )
+        if not path.ok and self.avoid:
+            self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
+                                   f"{path.reason}; planning without them", now)  # fmt: skip
+            self.avoid.clear()
+            path, note = plan_to_person_goal(self.grid, q, self.goal, self.params, cfg)
+        self.path, self.goal_note = path, note
+        self.unreachable = f"goal unreachable: {path.reason}" if definite_failure(path) else ""
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
+        if path.ok:
+            self.progress.reset(self._person_path(path))
         self._path_msg = self._path_message(now)
         self.publish("global_path", self._path_msg)
 
     def _needs_global_plan(self, q: np.ndarray, goal_key: tuple, now: int) -> bool:
         if self.path is None or goal_key != self._path_goal:
             return True
+        if self.unreachable:
+            return False  # until the goal or the map changes
         if not self.path.ok:
             return now - self._path_utime >= GLOBAL_RETRY_S * 1e6
         return self._distance_to_path(q) > self.cfg.replan_distance
+
+    @staticmethod
+    def _person_path(path: GlobalPath) -> np.ndarray:
+        xh, yh = person_position(Q(*path.waypoints.T))
+        return np.column_stack([xh, yh])
+
+    # --- no stalls ---------------------------------------------------------------------------
+    def _watch_progress(self, q: np.ndarray, t: float, now: int) -> None:
+        """Feed the progress monitor; on a stall, recover: replan from here, and on a second
+        stall in a row also mark the place ahead as blocked."""
+        xh, yh = person_position(Q(*q))
+        mon = self.progress
+        mon.update(t, (float(xh), float(yh)))
+        if mon.best >= self.cfg.progress.min_advance_m:
+            self._stalls_in_a_row = 0  # this plan got the pair moving again
+        if not mon.stalled():
+            return
+        cfg = self.cfg.progress
+        stalled = (
+            f"person advanced {mon.advance_in_window():.2f} m along the plan in "
+            f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f})"
+        )
+        self._stalls_in_a_row += 1
+        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0:
+            x, y = mon.point_ahead(cfg.avoid_ahead_m)
+            self.avoid = [*self.avoid, (x, y, cfg.avoid_radius)][-cfg.max_avoid :]
+            self._record("avoid", f"{stalled}; route around ({x:.2f}, {y:.2f})", now)
+        else:
+            self._record("replan", f"{stalled}; replanning from here", now)
+        assert self._path_goal is not None
+        self._plan_path(q, now, self._path_goal)
+
+    def _record(self, kind: str, reason: str, now: int) -> None:
+        self.recoveries.append(Recovery(round(now * 1e-6, 3), kind, reason))
 
     def _distance_to_path(self, q: np.ndarray) -> float:
         assert self.path is not None
@@ -231,7 +403,7 @@ class PlanningNode(Node):
         assert self.path is not None and self.goal is not None
         p = self.path
         msg = global_path_lcmt()
-        msg.utime, msg.goal_id, msg.status = now, self.goal.goal_id, p.status
+        msg.utime, msg.goal_id, msg.status = now, self.goal_id, p.status
         msg.reason, msg.planner = p.reason[:200], p.planner
         msg.plan_time_ms, msg.length = p.plan_time_ms, p.length
         msg.num_points = len(p.waypoints)
@@ -249,6 +421,7 @@ class PlanningNode(Node):
         if self.last_plan is not None and self.last_plan.status in (
             STATUS_SAFE_STOP,
             STATUS_NO_PATH,
+            STATUS_UNREACHABLE,
         ):
             return NodeState.DEGRADED
         return NodeState.RUNNING
@@ -262,6 +435,12 @@ class PlanningNode(Node):
             **self.counts,
             "global_replans": self.replans,
             "global_status": None if self.path is None else self.path.status,
+            "global_reason": "" if self.path is None else self.path.reason,
+            "goal_note": self.goal_note,
+            "unreachable": self.unreachable,
+            "progress_m": self.progress.best,
+            "recovery_count": len(self.recoveries),
+            "recoveries": [r.as_dict() for r in self.recoveries[-MAX_RECOVERIES_SHOWN:]],
             "last_reason": self.last_reason,
         }
         if t.size:

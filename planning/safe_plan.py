@@ -15,12 +15,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from core.model import TAUT, ModelParams, step
+from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from planning.config import SafePlanConfig
 
-STATUS_OK = 0
-STATUS_SAFE_STOP = 1
-STATUS_GOAL_REACHED = 2
-STATUS_NO_PATH = 3
+# local_plan_lcmt.status, defined once in the message type.
+STATUS_OK = local_plan_lcmt.OK
+STATUS_SAFE_STOP = local_plan_lcmt.SAFE_STOP
+STATUS_GOAL_REACHED = local_plan_lcmt.GOAL_REACHED
+STATUS_NO_PATH = local_plan_lcmt.NO_PATH
+STATUS_UNREACHABLE = local_plan_lcmt.UNREACHABLE
 
 
 @dataclass

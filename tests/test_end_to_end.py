@@ -166,8 +166,8 @@ def test_replay_into_a_fresh_perception_process(launched_run):
 
 def _write_planning_inputs(path: Path, scenario: Scenario) -> None:
     """A log with no sim in it: the map, the goal and a still pair at the start, 3 s at 50 Hz."""
+    from core.mission import goal_message
     from core.occupancy_map import OccupancyGrid
-    from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
     from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 
     t0 = 1_000_000_000
@@ -178,10 +178,7 @@ def _write_planning_inputs(path: Path, scenario: Scenario) -> None:
         utime = t0 + k * 20_000
         if k % 25 == 0:
             log.write_event(utime, "map", grid_msg.encode())
-            goal = guide_goal_lcmt()
-            g = scenario.goal
-            goal.utime, goal.goal_id, goal.x, goal.y, goal.theta = utime, 1, g.x, g.y, g.theta
-            goal.tolerance, goal.valid = g.tolerance, True
+            goal = goal_message(scenario.goal, 1, utime)
             log.write_event(utime, "guide_goal", goal.encode())
         hs = hybrid_state_lcmt()
         hs.utime = utime

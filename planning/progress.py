@@ -1,0 +1,109 @@
+"""Progress of the guided person along the global plan, and the record of recoveries.
+
+A pair can stall without any failure being reported: the local MPC keeps producing feasible
+plans that toggle taut/slack in front of a doorway, or chase a look-ahead point into a corner.
+Nav2 treats this with a progress checker and recovery behaviours that are first-class, logged
+actions; so does the planning node: `ProgressMonitor` says when the person has advanced less
+than `min_advance_m` along the plan within `window_s`, and each recovery the node then takes is
+a `Recovery` (time, kind, reason) that the heartbeat reports and metrics.json counts.
+
+Progress is the furthest arc length along the plan's person path the person has reached (a
+pair going back and forth makes none). The person is projected onto the path near that point
+only, so a path that folds back on itself is not short-cut.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from planning.config import ProgressConfig
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """One recovery action of the planning node, as the heartbeat and metrics.json show it."""
+
+    t: float  # mission clock when it was taken [s]
+    kind: str  # "replan" (from the current state) or "avoid" (mark the blocked place)
+    reason: str
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class ProgressMonitor:
+    """Feed it the person's position over time; `stalled` says when progress stopped."""
+
+    def __init__(self, cfg: ProgressConfig) -> None:
+        self.cfg = cfg
+        self._points = np.zeros((0, 2))
+        self._s = np.zeros(0)  # arc length at each point [m]
+        self._history: deque[tuple[float, float]] = deque()  # (t, best) over the window
+        self.best = 0.0  # furthest arc length reached on the current plan [m]
+
+    def reset(self, person_path: np.ndarray) -> None:
+        """Start over on a new plan, given as its (N, 2) person positions."""
+        pts = np.asarray(person_path, dtype=float).reshape(-1, 2)
+        self._points = pts
+        seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
+        self._s = np.concatenate([[0.0], np.cumsum(seg)])
+        self._history.clear()
+        self.best = 0.0
+
+    @property
+    def length(self) -> float:
+        """Arc length of the plan's person path [m]."""
+        return float(self._s[-1]) if self._s.size else 0.0
+
+    def project(self, xy: tuple[float, float]) -> float:
+        """Arc length of the point of the path nearest to xy, searched from `back_m` behind
+        the progress so far to `ahead_m` beyond it [m]."""
+        pts, s = self._points, self._s
+        if len(pts) < 2:
+            return 0.0
+        # Segments i0 .. i1-1 (segment i joins points i and i+1) cover the search range.
+        i0 = max(int(np.searchsorted(s, self.best - self.cfg.back_m, side="right")) - 1, 0)
+        i1 = min(
+            int(np.searchsorted(s, self.best + self.cfg.ahead_m, side="left")) + 1, len(pts) - 1
+        )
+        a = pts[i0:i1]
+        d = pts[i0 + 1 : i1 + 1] - a
+        len2 = np.einsum("ij,ij->i", d, d)
+        p = np.asarray(xy, dtype=float) - a
+        u = np.clip(np.einsum("ij,ij->i", p, d) / np.where(len2 > 0, len2, 1.0), 0.0, 1.0)
+        dist = np.hypot(*(p - u[:, None] * d).T)
+        k = int(np.argmin(dist))
+        return float(s[i0 + k] + u[k] * math.sqrt(len2[k]))
+
+    def update(self, t: float, xy: tuple[float, float]) -> None:
+        """Record the person at xy at time t [s]."""
+        self.best = max(self.best, self.project(xy))
+        self._history.append((t, self.best))
+        # Keep one sample at or before t - window: the progress "window_s ago".
+        while len(self._history) > 1 and self._history[1][0] <= t - self.cfg.window_s:
+            self._history.popleft()
+
+    def advance_in_window(self) -> float | None:
+        """Progress over the last `window_s` [m]; None until that much time was observed."""
+        if not self._history:
+            return None
+        (t0, b0), (t1, b1) = self._history[0], self._history[-1]
+        return b1 - b0 if t1 - t0 >= self.cfg.window_s else None
+
+    def stalled(self) -> bool:
+        """Less than `min_advance_m` along the plan in the last `window_s`, short of its end."""
+        advance = self.advance_in_window()
+        if advance is None or self.length - self.best < self.cfg.min_advance_m:
+            return False
+        return advance < self.cfg.min_advance_m
+
+    def point_ahead(self, distance: float) -> tuple[float, float]:
+        """The path's person position `distance` beyond the progress so far (its end at most)."""
+        s = min(self.best + distance, self.length)
+        x = float(np.interp(s, self._s, self._points[:, 0]))
+        y = float(np.interp(s, self._s, self._points[:, 1]))
+        return x, y
