@@ -35,6 +35,7 @@ from core.se2 import wrap_angle
 T = TypeVar("T")
 
 PROCESS_SECTIONS = ("sim", "perception", "planning", "control")
+LEASH_SAMPLES = 25  # points checked along the start's leash [-]
 
 
 @dataclass(frozen=True)
@@ -140,23 +141,31 @@ class Scenario:
     def person_start_xy(self) -> tuple[float, float]:
         return person_position(Q(*self.initial_q()))
 
-    def check_start(self, grid: OccupancyGrid) -> None:
-        """Raise ConfigError when the robot's or the person's start footprint overlaps a wall
-        (or unknown space, or leaves the map): no mission can start from there."""
-        px, py = self.person_start_xy()
+    def start_problems(self, grid: OccupancyGrid) -> list[str]:
+        """What keeps the pair from standing at its start: the robot's or the person's
+        footprint off the map or overlapping a wall (or unknown space), or the leash between
+        them through a wall. Empty when the start is sound."""
+        px, py = (float(v) for v in self.person_start_xy())
+        x_min, x_max, y_min, y_max = grid.extent
+        out = []
         for who, x, y, radius in (
             ("robot", self.start.x, self.start.y, self.model.robot_radius),
-            ("person", float(px), float(py), self.model.person_radius),
+            ("person", px, py, self.model.person_radius),
         ):
-            x_min, x_max, y_min, y_max = grid.extent
             if not (x_min <= x < x_max and y_min <= y < y_max):
-                raise ConfigError(
-                    f"{self.path}: the {who} starts at ({x:.2f}, {y:.2f}), outside the map "
-                    f"(x {x_min:.2f}..{x_max:.2f}, y {y_min:.2f}..{y_max:.2f} m)"
+                out.append(f"the {who} starts at ({x:.2f}, {y:.2f}), outside the map")
+            elif (clearance := float(grid.distance_at(x, y, blocked=True))) < radius:
+                out.append(
+                    f"the {who} starts inside a wall at ({x:.2f}, {y:.2f}): {clearance:.2f} m "
+                    f"from the nearest obstacle, its radius is {radius:.2f} m"
                 )
-            clearance = float(grid.distance_at(x, y, blocked=True))
-            if clearance < radius:
-                raise ConfigError(
-                    f"{self.path}: the {who} starts inside a wall at ({x:.2f}, {y:.2f}): "
-                    f"{clearance:.2f} m from the nearest obstacle, its radius is {radius:.2f} m"
-                )
+        s = np.linspace(0.0, 1.0, LEASH_SAMPLES)
+        lx, ly = px + s * (self.start.x - px), py + s * (self.start.y - py)
+        if not out and grid.is_occupied(lx, ly).any():
+            out.append("the leash from the person to the robot crosses a wall at the start")
+        return out
+
+    def check_start(self, grid: OccupancyGrid) -> None:
+        """Raise ConfigError (one line, every problem) when the start is not sound."""
+        if problems := self.start_problems(grid):
+            raise ConfigError(f"{self.path}: start: {'; '.join(problems)}")

@@ -82,14 +82,25 @@ class PersonGoal:
     theta: float | None = None  # final heading of the pair; None = any heading
 
 
-def grid_with_discs(grid: OccupancyGrid, discs: Sequence[tuple[float, float, float]]):
-    """A copy of the grid with every disc (x, y, radius) marked occupied."""
-    occupied = grid.occupied.copy()
-    rows, cols = np.indices(occupied.shape)
+def grid_with_discs(
+    grid: OccupancyGrid,
+    discs: Sequence[tuple[float, float, float]],
+    keep_clear: tuple[float, float, float, float, float],
+) -> OccupancyGrid:
+    """A copy of the grid with every disc (x, y, radius) marked occupied, except within r of
+    the segment keep_clear = (x0, y0, x1, y1, r) (the pair where it stands: it must leave)."""
+    rows, cols = np.indices(grid.occupied.shape)
     cx, cy = grid.cell_center(rows, cols)
+    marked = np.zeros(grid.occupied.shape, dtype=bool)
     for x, y, r in discs:
-        occupied |= np.hypot(cx - x, cy - y) <= r
-    return OccupancyGrid(occupied, grid.resolution, grid.origin, grid.unknown, grid.name)
+        marked |= np.hypot(cx - x, cy - y) <= r
+    x0, y0, x1, y1, r = keep_clear
+    dx, dy = x1 - x0, y1 - y0
+    u = np.clip(((cx - x0) * dx + (cy - y0) * dy) / max(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
+    marked &= np.hypot(cx - x0 - u * dx, cy - y0 - u * dy) > r
+    return OccupancyGrid(
+        grid.occupied | marked, grid.resolution, grid.origin, grid.unknown, grid.name
+    )
 
 
 def plan_to_person_goal(
@@ -104,18 +115,33 @@ def plan_to_person_goal(
     """The global path to the person's goal and a note of what was relaxed ("" if nothing):
     the asked heading, or with none the heading from the person to the goal, else the
     nearest of RELAXED_HEADINGS whose final configuration is clear."""
-    planning_grid = grid_with_discs(grid, avoid) if avoid else grid
     xh, yh = person_position(Q(*q_start))
-    wanted = goal.theta if goal.theta is not None else math.atan2(goal.y - yh, goal.x - xh)
-    offsets = sorted((2 * math.pi * k / RELAXED_HEADINGS for k in range(RELAXED_HEADINGS)),
-                     key=lambda a: abs(math.remainder(a, 2 * math.pi)))  # fmt: skip
+    # The shared interface avoids person positions only; marking cells blocks the robot too,
+    # so the pair's own place (person, leash, robot, with margins) stays free.
+    reach = max(params.robot_radius, params.person_radius) + cfg.margin + 4 * grid.resolution
+    here = (float(xh), float(yh), float(q_start[0]), float(q_start[1]), reach)
+    planning_grid = grid_with_discs(grid, avoid, here) if avoid else grid
+    travel = math.atan2(goal.y - yh, goal.x - xh)  # the direction the pair arrives from
+    wanted = goal.theta if goal.theta is not None else travel
+
+    def preference(heading: float) -> tuple[float, float]:
+        """Nearest to the wanted heading first; of two as near, the one nearer the travel."""
+        return (
+            round(abs(math.remainder(heading - wanted, 2 * math.pi)), 9),
+            abs(math.remainder(heading - travel, 2 * math.pi)),
+        )
+
+    candidates = sorted(
+        (math.remainder(wanted + 2 * math.pi * k / RELAXED_HEADINGS, 2 * math.pi)
+         for k in range(RELAXED_HEADINGS)),
+        key=preference,
+    )  # fmt: skip
     fp = Footprint(planning_grid, params, cfg.margin, cfg.leash_clearance)
-    heading = wanted
-    for offset in offsets:
-        candidate = math.remainder(wanted + offset, 2 * math.pi)
-        if not endpoint_problem(fp, robot_goal(goal.x, goal.y, candidate, params), "goal"):
-            heading = candidate
-            break
+    heading = next(
+        (h for h in candidates
+         if not endpoint_problem(fp, robot_goal(goal.x, goal.y, h, params), "goal")),
+        wanted,
+    )  # fmt: skip
     path = plan_global(
         planning_grid, q_start, robot_goal(goal.x, goal.y, heading, params), params, cfg
     )

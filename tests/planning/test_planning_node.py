@@ -1,20 +1,26 @@
-"""The planning node in lockstep on the paper_doorway map, fed hybrid states by a small
-closed loop (core.model driven by the published plans), a goal and the map."""
+"""The planning node in lockstep, fed hybrid states by a small closed loop (core.model driven
+by the published plans), a goal and the map: the local plan contract, safe stops, replanning,
+goal semantics (any heading, a relaxed heading said in the heartbeat, unreachable goals) and
+the no-progress recoveries."""
 
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from core.model import TAUT, step
+from core.mission import goal_message
+from core.mission_log import MissionLog
+from core.mission_metrics import compute_metrics
+from core.model import TAUT, Q, person_position, step
 from core.node import Node
 from core.occupancy_map import OccupancyGrid
 from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from core.scenario import Goal, Scenario
 from lcmtypes.global_path_lcmt import global_path_lcmt
-from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
@@ -22,22 +28,24 @@ from planning.node import PlanningNode
 from tests.conftest import SCENARIOS
 
 DT = 0.02  # the feeder's hybrid_state period [s]
+MAPS = Path(__file__).parent / "maps"
 
 
 class PairFeeder(Node):
     """Stands in for perception: integrates the model under the newest plan's input and
     publishes `hybrid_state` at 50 Hz (until `silent`), the map once and the goal at 1 Hz."""
 
-    def __init__(self, scenario: Scenario, goal_xy: tuple[float, float]) -> None:
+    def __init__(self, scenario: Scenario, goal: Goal) -> None:
         super().__init__("perception")
         self.params = scenario.model
         self.q = scenario.initial_q()
         self.mode = TAUT
         self.grid = OccupancyGrid.load(scenario.map_path)
-        self.goal_xy = goal_xy
+        self.goal = goal
         self.plan: local_plan_lcmt | None = None
         self.silent = False
         self.nan = False
+        self.frozen = False  # the pair does not move, whatever the plan says (a stall)
         self.subscribe("local_plan", self.on_plan)
         self.every(1 / DT, self.tick, name="tick")
         self.every(1.0, self.send_goal, name="goal")
@@ -49,11 +57,7 @@ class PairFeeder(Node):
         self.plan = msg
 
     def send_goal(self) -> None:
-        g = guide_goal_lcmt()
-        g.utime, g.goal_id = self.now_utime(), 1
-        g.x, g.y = self.goal_xy
-        g.theta, g.tolerance, g.valid = 0.0, 0.5, True
-        self.publish("guide_goal", g)
+        self.publish("guide_goal", goal_message(self.goal, 1, self.now_utime()))
 
     def tick(self) -> None:
         u = np.zeros(3)
@@ -62,6 +66,8 @@ class PairFeeder(Node):
             k = int(np.searchsorted(self.plan.t, t, side="right")) - 1
             k = min(max(k, 0), self.plan.num_knots - 1)
             u = np.array([self.plan.vx[k], self.plan.vy[k], self.plan.omega[k]])
+        if self.frozen:
+            u = np.zeros(3)
         self.q, self.mode, tension = step(self.q, u, self.mode, DT, self.params)
         if self.silent:
             return
@@ -74,11 +80,13 @@ class PairFeeder(Node):
         self.publish("hybrid_state", msg)
 
 
-def run(goal_xy: tuple[float, float]) -> tuple:
-    scenario = Scenario.load(SCENARIOS / "paper_doorway")
-    feeder = PairFeeder(scenario, goal_xy)
-    node = PlanningNode.from_scenario(scenario, seed=0)
-    rt = LockstepRuntime([feeder, node])
+def run(goal_xy: tuple[float, float], *, scenario: Path | None = None, **goal) -> tuple:
+    """Feeder and planning node on a scenario's map (paper_doorway by default), toward a person
+    goal at goal_xy (theta 0 unless given as goal=..., None for any heading)."""
+    scenario_ = Scenario.load(scenario or SCENARIOS / "paper_doorway")
+    feeder = PairFeeder(scenario_, Goal(*goal_xy, **{"theta": 0.0, **goal}))
+    node = PlanningNode.from_scenario(scenario_, seed=0)
+    rt = LockstepRuntime([feeder, node], record=True)
     plans: list[local_plan_lcmt] = []
     paths: list[global_path_lcmt] = []
     status: list[process_status_lcmt] = []
@@ -156,3 +164,94 @@ def test_straying_from_the_path_replans_it():
     rt.run_for(0.3)
     assert node.replans == 2 and paths[-1].status == 0
     assert abs(paths[-1].x[0] - 5.5) < 0.2 and abs(paths[-1].y[0] - 6.0) < 0.2
+
+
+# --- goal semantics ---------------------------------------------------------------------------
+# A person goal 0.5 m below a room's upper wall: facing it (pi/2), or straight from the start
+# (0.35 rad), the robot (l0 = 1.2 m ahead of the person) would stand in or by the wall.
+BY_WALL = SCENARIOS / "goal_heading_into_wall"
+BY_WALL_GOAL = (7.5, 5.3)
+
+
+def person_end(path: global_path_lcmt) -> tuple[float, float]:
+    return person_position(Q(path.x[-1], path.y[-1], path.theta[-1], path.phi[-1], path.l[-1]))
+
+
+def test_a_goal_without_heading_is_planned_to_any_heading_without_a_note():
+    rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=None)
+    rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
+    assert node.goal is not None and node.goal.theta is None
+    assert paths[-1].status == 0, paths[-1].reason
+    assert math.dist(person_end(paths[-1]), BY_WALL_GOAL) < 0.05  # the person ends at the goal
+    assert json.loads(status[-1].detail)["goal_note"] == ""
+
+
+def test_an_infeasible_heading_is_relaxed_and_the_heartbeat_says_so():
+    rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=1.5708)
+    rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
+    assert node.goal is not None and node.goal.theta == pytest.approx(1.5708)
+    assert paths[-1].status == 0, paths[-1].reason
+    assert math.dist(person_end(paths[-1]), BY_WALL_GOAL) < 0.05
+    note = json.loads(status[-1].detail)["goal_note"]
+    assert note.startswith("heading 1.57 infeasible: planned to heading"), note
+    assert abs(math.remainder(paths[-1].theta[-1] - 1.5708, 2 * math.pi)) > 0.3
+
+
+@pytest.mark.parametrize(
+    ("where", "scenario", "goal_xy"),
+    [
+        ("inside a wall", SCENARIOS / "paper_doorway", (7.9, 2.0)),  # the first doorway's wall
+        ("off the map", SCENARIOS / "paper_doorway", (30.0, 5.0)),
+        ("behind a 0.3 m gap", MAPS / "narrow_doorway", (7.0, 2.5)),
+    ],
+)
+def test_an_unreachable_goal_is_said_at_once_and_not_retried(where, scenario, goal_xy):
+    rt, _feeder, node, plans, paths, status, _ = run(goal_xy, scenario=scenario, theta=None)
+    rt.run_for(0.25)
+    first = next(p for p in plans if p.status != local_plan_lcmt.SAFE_STOP)
+    assert first.status == local_plan_lcmt.UNREACHABLE, (where, first.reason)
+    assert first.reason.startswith("goal unreachable: ") and paths[-1].reason in first.reason
+    assert first.utime <= 0.2e6  # the first tick with a state and a goal
+    rt.run_for(3.0)
+    assert node.replans == 1  # a definite failure is not retried
+    assert all(p.status == local_plan_lcmt.UNREACHABLE for p in plans[-30:])
+    assert all(np.all(np.array(p.vx) == 0.0) for p in plans[-30:])  # standing still
+    detail = json.loads(status[-1].detail)
+    assert detail["unreachable"] == first.reason and status[-1].state == 2  # degraded
+
+
+# --- no stalls --------------------------------------------------------------------------------
+def test_a_stalled_pair_is_recovered_and_every_recovery_is_counted(tmp_path):
+    """The pair stops moving (frozen, whatever the plans say): after 10 s without progress the
+    node replans from where it stands; after 10 s more it marks the place ahead as blocked and
+    plans around it. Both are in the heartbeat and in metrics.json."""
+    rt, feeder, node, _plans, paths, status, _ = run((16.5, 8.4))
+    feeder.frozen = True
+    rt.run_for(9.5)
+    assert node.recoveries == [] and node.replans == 1
+    rt.run_for(1.0)
+    assert [r.kind for r in node.recoveries] == ["replan"] and node.replans == 2
+    assert 10.0 <= node.recoveries[0].t <= 10.5
+    assert "advanced 0.00 m along the plan in 10 s" in node.recoveries[0].reason
+    rt.run_for(11.0)  # the next 10 s window starts at the first tick on the new plan
+    assert [r.kind for r in node.recoveries] == ["replan", "avoid"] and node.replans == 3
+    assert len(node.avoid) == 1 and paths[-1].status == 0
+    ax, ay, ar = node.avoid[0]
+    xh, yh = person_position(Q(*feeder.q))
+    assert ar == 0.5 and 0.95 <= math.hypot(ax - xh, ay - yh) <= 1.05  # 1 m ahead on the plan
+    rt.run_for(1.0)
+    detail = json.loads(status[-1].detail)
+    assert detail["recovery_count"] == 2
+    assert [r["kind"] for r in detail["recoveries"]] == ["replan", "avoid"]
+    # metrics.json reads them from the log
+    rt.write_log(tmp_path / "run.lcmlog")
+    metrics = compute_metrics(MissionLog.load(tmp_path / "run.lcmlog"))
+    assert metrics["recovery_count"] == 2
+    assert [r["kind"] for r in metrics["recoveries"]] == ["replan", "avoid"]
+    assert metrics["recoveries"][0]["t"] == node.recoveries[0].t
+
+
+def test_a_moving_pair_needs_no_recovery():
+    rt, feeder, node, *_ = run((16.5, 8.4))
+    rt.run_for(12.0)
+    assert feeder.q[0] > 8.0 and node.recoveries == []

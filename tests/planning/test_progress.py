@@ -1,0 +1,87 @@
+"""The no-progress detector on synthetic person trajectories along a known plan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planning.config import ProgressConfig
+from planning.progress import ProgressMonitor
+
+CFG = ProgressConfig()
+DT = 0.1  # the planning node's tick [s]
+
+
+def straight(length: float = 10.0) -> np.ndarray:
+    return np.column_stack([np.linspace(0.0, length, 41), np.zeros(41)])
+
+
+def run(monitor: ProgressMonitor, xs, ys=None) -> list[bool]:
+    ys = np.zeros(len(xs)) if ys is None else ys
+    out = []
+    for k, (x, y) in enumerate(zip(xs, ys, strict=True)):
+        monitor.update(k * DT, (float(x), float(y)))
+        out.append(monitor.stalled())
+    return out
+
+
+def test_steady_slow_progress_is_not_a_stall():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    t = np.arange(0.0, 30.0, DT)
+    stalled = run(mon, 0.5 + 0.02 * t)  # 0.2 m per 10 s: slow, but above 0.1 m
+    assert not any(stalled)
+    assert mon.best == pytest.approx(0.5 + 0.02 * t[-1], abs=1e-9)
+
+
+def test_standing_still_is_a_stall_after_the_window_not_before():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    stalled = run(mon, np.full(round(12.0 / DT), 2.0))
+    first = stalled.index(True)
+    assert first * DT == pytest.approx(CFG.window_s, abs=DT + 1e-9)
+    assert not any(stalled[:first])
+
+
+def test_toggling_back_and_forth_is_a_stall():
+    # +-0.3 m around x = 2 with a 4 s period: motion, but no progress along the plan.
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    t = np.arange(0.0, 25.0, DT)
+    stalled = run(mon, 2.0 + 0.3 * np.sin(2 * np.pi * t / 4.0))
+    assert any(stalled) and not any(stalled[: round(10.0 / DT)])
+    assert mon.advance_in_window() < CFG.min_advance_m
+
+
+def test_sideways_motion_makes_no_progress_but_forward_motion_does():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    n = round(11.0 / DT)
+    assert run(mon, np.full(n, 3.0), np.linspace(0.0, 1.0, n))[-1]  # 1 m sideways: stalled
+    mon.reset(straight())
+    assert not run(mon, np.linspace(3.0, 3.5, n))[-1]  # 0.5 m along: progress
+
+
+def test_near_the_end_of_the_plan_standing_is_arrival_not_a_stall():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight(3.0))
+    assert not any(run(mon, np.full(round(15.0 / DT), 2.95)))
+
+
+def test_a_path_folding_back_is_followed_not_short_cut():
+    # Out 3 m along y = 0, then back along y = 0.4: at (0.5, 0.4) at the start, the person
+    # is on the first leg (s ~ 0.5), not 5.5 m along on the return leg.
+    out = np.column_stack([np.linspace(0.0, 3.0, 13), np.zeros(13)])
+    back = np.column_stack([np.linspace(3.0, 0.0, 13), np.full(13, 0.4)])
+    mon = ProgressMonitor(CFG)
+    mon.reset(np.vstack([out, back]))
+    mon.update(0.0, (0.5, 0.3))
+    assert mon.best == pytest.approx(0.5, abs=1e-9)
+
+
+def test_point_ahead_lies_on_the_plan_beyond_the_progress():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    mon.update(0.0, (2.0, 0.1))
+    assert mon.point_ahead(1.0) == pytest.approx((3.0, 0.0))
+    assert mon.point_ahead(100.0) == pytest.approx((10.0, 0.0))
