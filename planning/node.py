@@ -395,7 +395,7 @@ class PlanningNode(Node):
     # --- no stalls ---------------------------------------------------------------------------
     def _watch_progress(self, q: np.ndarray, t: float, now: int) -> None:
         """Feed the progress monitor; on a stall, recover: replan from here, and on a second
-        stall in a row also mark the place ahead as blocked."""
+        stall in a row also mark the place ahead as blocked (unless that place is the goal)."""
         xh, yh = person_position(Q(*q))
         mon = self.progress
         mon.update(t, (float(xh), float(yh)))
@@ -409,8 +409,13 @@ class PlanningNode(Node):
             f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f})"
         )
         self._stalls_in_a_row += 1
-        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0:
-            x, y = mon.point_ahead(cfg.avoid_ahead_m)
+        x, y = mon.point_ahead(cfg.avoid_ahead_m)
+        assert self.goal is not None
+        # The place ahead is no detour's business when it is the goal itself.
+        by_goal = (
+            math.hypot(x - self.goal.x, y - self.goal.y) <= cfg.avoid_radius + self.goal.tolerance
+        )
+        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0 and not by_goal:
             self.avoid = [*self.avoid, (x, y, cfg.avoid_radius)][-cfg.max_avoid :]
             self._record("avoid", f"{stalled}; route around ({x:.2f}, {y:.2f})", now)
         else:

@@ -1,0 +1,124 @@
+"""Goal semantics and stalls as a user meets them, whole missions in lockstep: an unreachable
+goal ends the mission as `unreachable` within 1 s of mission time (not as a timeout), a relaxed
+heading is said in the terminal, a start inside a wall is a one-line error, and the straight
+doorway and 90 degree junction maps are guided to their goals in time."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from apps import run_lockstep
+from core.mission_log import MissionLog
+from core.model import ModelParams, Q, person_position
+from planning.config import PlanningConfig
+from tests.conftest import ROOT, SCENARIOS, private_lcm_url
+
+MAPS = Path(__file__).parent / "maps"
+
+
+def variant(tmp_path: Path, base: Path, **changes) -> Path:
+    """A copy of the scenario `base` (folder) with top-level keys replaced, its map absolute."""
+    data = yaml.safe_load((base / "scenario.yaml").read_text())
+    data["map"] = str((base / data["map"]).resolve())
+    data.update(changes)
+    path = tmp_path / f"{base.name}_variant.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def lockstep(scenario: Path, runs: Path, capsys) -> tuple[int, list[str], dict]:
+    """`python -m apps.run_lockstep` in this process: exit code, terminal lines, metrics."""
+    code = run_lockstep.main(["--scenario", str(scenario), "--seed", "0", "--runs-dir", str(runs)])
+    lines = capsys.readouterr().out.strip().splitlines()
+    metrics = json.loads((Path(lines[-1]) / "metrics.json").read_text())
+    return code, lines, metrics
+
+
+@pytest.mark.parametrize(
+    ("where", "base", "goal"),
+    [
+        ("inside a wall", SCENARIOS / "paper_doorway", {"x": 7.9, "y": 2.0}),
+        ("off the map", SCENARIOS / "paper_doorway", {"x": 30.0, "y": 5.0}),
+        ("behind a 0.3 m gap", MAPS / "narrow_doorway", {"x": 7.0, "y": 2.5}),
+    ],
+)
+def test_an_unreachable_goal_ends_the_mission_within_a_second(where, base, goal, tmp_path, capsys):
+    scenario = variant(tmp_path, base, goal={**goal, "tolerance": 0.5}, timeout_s=20.0)
+    code, lines, m = lockstep(scenario, tmp_path, capsys)
+    assert code == 1
+    assert m["outcome"] == "unreachable", (where, m["outcome"], m["outcome_reason"])
+    assert m["outcome_reason"].startswith("goal unreachable: ")
+    assert m["duration_s"] <= 1.0  # mission time, from the first ground truth to the end
+    assert m["planning_unreachable"] == m["outcome_reason"]  # the planning heartbeat
+    assert any(line.startswith(f"unreachable: {m['outcome_reason']}") for line in lines)
+
+
+def test_a_relaxed_heading_is_said_in_the_terminal(tmp_path, capsys):
+    base = SCENARIOS / "goal_heading_into_wall"  # heading pi/2 puts the robot past the wall
+    _code, lines, m = lockstep(variant(tmp_path, base, timeout_s=2.0), tmp_path, capsys)
+    said = [line for line in lines if line.startswith("planning: heading 1.57 infeasible")]
+    assert said and m["goal_note"] == said[0].removeprefix("planning: ")
+    assert m["outcome"] == "timeout"  # 2 s: only the start of the mission was wanted
+
+
+@pytest.mark.parametrize("app", ["apps.run_lockstep", "apps.launch"])
+@pytest.mark.parametrize(
+    ("who", "start", "person"),
+    [
+        ("robot", {"x": 7.9, "y": 2.0, "theta": 0.0}, {"phi": 0.0}),  # in the doorway's wall
+        # robot in the corridor facing its side wall, the person 1.2 m behind it in that wall
+        ("person", {"x": 8.5, "y": 4.4, "theta": 1.5708}, {"phi": 0.0}),
+    ],
+)
+def test_a_start_inside_a_wall_is_a_one_line_error(app, who, start, person, tmp_path):
+    scenario = variant(tmp_path, SCENARIOS / "paper_doorway", start=start, person=person)
+    proc = subprocess.run(
+        [sys.executable, "-m", app, "--scenario", str(scenario), "--runs-dir", str(tmp_path),
+         *(["--lcm-url", private_lcm_url(2)] if app == "apps.launch" else [])],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "Traceback" not in proc.stderr
+    assert f"the {who} starts inside a wall" in err[0]
+    assert not list(tmp_path.glob("*-seed*"))  # no run folder for a mission that never ran
+
+
+# --- missions that must succeed ----------------------------------------------------------------
+def stand_in_time_estimate(run_dir: Path) -> float:
+    """The first global plan's time to goal, as this test estimates it until the global
+    planner publishes its own (GlobalPath.time_estimate_s): the person's path at the local
+    planner's guiding pace plus the robot's moves with the person standing at its top speed."""
+    log = MissionLog.load(run_dir / "run.lcmlog", channels=["global_path"])
+    p = next(g for g in log.messages["global_path"] if g.status == 0)
+    q = np.array([p.x, p.y, p.theta, p.phi, p.l])
+    xh, yh = person_position(Q(*q))
+    person = np.hypot(np.diff(xh), np.diff(yh))
+    robot = np.hypot(np.diff(q[0]), np.diff(q[1]))
+    pace = PlanningConfig().local.lookahead_speed
+    return float(person.sum() / pace + robot[person < 1e-6].sum() / ModelParams().max_speed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "scenario", [SCENARIOS / "door_straight_100", MAPS / "corridor_junction"], ids=lambda p: p.name
+)
+def test_doorway_and_junction_missions_reach_the_goal_in_time(scenario, tmp_path):
+    """As a user runs it, in a process of its own (see the README's open issues)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "apps.run_lockstep", "--scenario", str(scenario), "--seed", "0",
+         "--runs-dir", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    run_dir = Path(proc.stdout.strip().splitlines()[-1])
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
+    estimate = stand_in_time_estimate(run_dir)
+    assert m["time_to_goal_s"] <= 1.5 * estimate, (m["time_to_goal_s"], estimate, m["recoveries"])
