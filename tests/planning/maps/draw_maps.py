@@ -22,9 +22,9 @@ LAYOUTS: dict[str, tuple[tuple[float, float], list[tuple[float, float, float, fl
 
 
 def main() -> None:
+    """Write every layout (the loop of scenarios.draw_maps.main, over these layouts)."""
     for name, (size, free) in LAYOUTS.items():
-        path = draw(size, free, name).save(HERE / name / "map.yaml", ascii_pgm=True)
-        print(f"wrote {path}")
+        print("wrote", draw(size, free, name).save(HERE / name / "map.yaml", ascii_pgm=True))
 
 
 if __name__ == "__main__":
