@@ -5,6 +5,7 @@ the no-progress recoveries."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -24,6 +25,7 @@ from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from planning.global_planner import GlobalPlannerConfig
 from planning.node import PlanningNode
 from tests.conftest import SCENARIOS
 
@@ -80,12 +82,26 @@ class PairFeeder(Node):
         self.publish("hybrid_state", msg)
 
 
-def run(goal_xy: tuple[float, float], *, scenario: Path | None = None, **goal) -> tuple:
+# The global planner's search is bounded by wall-clock time (0.5 s by default): on a loaded
+# machine it can miss a path it finds in ~0.1 s on an idle one. Tests of what the node does with
+# a path give it more time, so that they test the node.
+PATIENT = GlobalPlannerConfig(time_limit=3.0)
+
+
+def run(
+    goal_xy: tuple[float, float],
+    *,
+    scenario: Path | None = None,
+    global_planner: GlobalPlannerConfig | None = None,
+    **goal,
+) -> tuple:
     """Feeder and planning node on a scenario's map (paper_doorway by default), toward a person
-    goal at goal_xy (theta 0 unless given as goal=..., None for any heading)."""
+    goal at goal_xy (theta 0 unless given as theta=..., None for any heading)."""
     scenario_ = Scenario.load(scenario or SCENARIOS / "paper_doorway")
     feeder = PairFeeder(scenario_, Goal(*goal_xy, **{"theta": 0.0, **goal}))
     node = PlanningNode.from_scenario(scenario_, seed=0)
+    if global_planner is not None:
+        node.cfg = dataclasses.replace(node.cfg, global_planner=global_planner)
     rt = LockstepRuntime([feeder, node], record=True)
     plans: list[local_plan_lcmt] = []
     paths: list[global_path_lcmt] = []
@@ -178,7 +194,9 @@ def person_end(path: global_path_lcmt) -> tuple[float, float]:
 
 
 def test_a_goal_without_heading_is_planned_to_any_heading_without_a_note():
-    rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=None)
+    rt, _feeder, node, _plans, paths, status, _ = run(
+        BY_WALL_GOAL, scenario=BY_WALL, theta=None, global_planner=PATIENT
+    )
     rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
     assert node.goal is not None and node.goal.theta is None
     assert paths[-1].status == 0, paths[-1].reason
@@ -187,7 +205,9 @@ def test_a_goal_without_heading_is_planned_to_any_heading_without_a_note():
 
 
 def test_an_infeasible_heading_is_relaxed_and_the_heartbeat_says_so():
-    rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=1.5708)
+    rt, _feeder, node, _plans, paths, status, _ = run(
+        BY_WALL_GOAL, scenario=BY_WALL, theta=1.5708, global_planner=PATIENT
+    )
     rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
     assert node.goal is not None and node.goal.theta == pytest.approx(1.5708)
     assert paths[-1].status == 0, paths[-1].reason
@@ -225,7 +245,7 @@ def test_a_stalled_pair_is_recovered_and_every_recovery_is_counted(tmp_path):
     """The pair stops moving (frozen, whatever the plans say): after 10 s without progress the
     node replans from where it stands; after 10 s more it marks the place ahead as blocked and
     plans around it. Both are in the heartbeat and in metrics.json."""
-    rt, feeder, node, _plans, paths, status, _ = run((16.5, 8.4))
+    rt, feeder, node, _plans, paths, status, _ = run((16.5, 8.4), global_planner=PATIENT)
     feeder.frozen = True
     rt.run_for(9.5)
     assert node.recoveries == [] and node.replans == 1
