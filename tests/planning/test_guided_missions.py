@@ -15,8 +15,11 @@ import pytest
 import yaml
 
 from apps import run_lockstep
+from core.mission import MissionNode
 from core.mission_log import MissionLog
 from core.model import ModelParams, Q, person_position
+from core.scenario import Scenario
+from lcmtypes.process_status_lcmt import process_status_lcmt
 from planning.config import PlanningConfig
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
@@ -122,3 +125,30 @@ def test_doorway_and_junction_missions_reach_the_goal_in_time(scenario, tmp_path
     assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
     estimate = stand_in_time_estimate(run_dir)
     assert m["time_to_goal_s"] <= 1.5 * estimate, (m["time_to_goal_s"], estimate, m["recoveries"])
+
+
+def test_the_monitor_shows_each_planning_event_once():
+    """What `make run-robot` and `apps.run_lockstep` print between progress lines."""
+    monitor = MissionNode(Scenario.load(SCENARIOS / "paper_doorway"), peers=("planning",))
+
+    def heartbeat(note: str, count: int, recoveries: list[dict]) -> list[str]:
+        msg = process_status_lcmt()
+        msg.name = "planning"
+        msg.detail = json.dumps(
+            {"goal_note": note, "recovery_count": count, "recoveries": recoveries}
+        )
+        monitor.on_peer_status(msg)
+        return monitor.take_events()
+
+    note = "heading 1.57 infeasible: planned to heading 0.00"
+    first = {"t": 10.0, "kind": "replan", "reason": "stalled; replanning from here"}
+    second = {"t": 20.2, "kind": "avoid", "reason": "stalled; route around (3.80, 4.70)"}
+    assert heartbeat("", 0, []) == [] and monitor.started  # planning said hello
+    assert heartbeat(note, 1, [first]) == [
+        f"planning: {note}",
+        "planning: recovery replan at t=10.0s: stalled; replanning from here",
+    ]
+    assert heartbeat(note, 1, [first]) == []  # each once
+    assert heartbeat(note, 2, [first, second]) == [
+        "planning: recovery avoid at t=20.2s: stalled; route around (3.80, 4.70)"
+    ]
