@@ -395,7 +395,8 @@ class PlanningNode(Node):
     # --- no stalls ---------------------------------------------------------------------------
     def _watch_progress(self, q: np.ndarray, t: float, now: int) -> None:
         """Feed the progress monitor; on a stall, recover: replan from here, and on a second
-        stall in a row also mark the place ahead as blocked (unless that place is the goal)."""
+        stall in a row also mark the place ahead as blocked (unless that place is the goal, or
+        already marked)."""
         xh, yh = person_position(Q(*q))
         mon = self.progress
         mon.update(t, (float(xh), float(yh)))
@@ -415,7 +416,8 @@ class PlanningNode(Node):
         by_goal = (
             math.hypot(x - self.goal.x, y - self.goal.y) <= cfg.avoid_radius + self.goal.tolerance
         )
-        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0 and not by_goal:
+        known = any(math.hypot(x - ax, y - ay) < ar for ax, ay, ar in self.avoid)
+        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0 and not by_goal and not known:
             self.avoid = [*self.avoid, (x, y, cfg.avoid_radius)][-cfg.max_avoid :]
             self._record("avoid", f"{stalled}; route around ({x:.2f}, {y:.2f})", now)
         else:
