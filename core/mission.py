@@ -114,7 +114,7 @@ class MissionNode(Node):
             detail = json.loads(detail_json or "{}")
         except json.JSONDecodeError:
             return
-        note = detail.get("goal_note") or ""
+        note = detail.get("plan_note") or ""
         if note and note != self._planning_note:
             self.events.append(f"planning: {note}")
         self._planning_note = note

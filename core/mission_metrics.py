@@ -138,7 +138,7 @@ def _planning_report(log: MissionLog) -> dict:
     return {
         "recoveries": detail.get("recoveries", []),
         "recovery_count": int(detail.get("recovery_count", 0)),
-        "goal_note": detail.get("goal_note", ""),
+        "plan_note": detail.get("plan_note", ""),
         "planning_unreachable": detail.get("unreachable", ""),
     }
 

@@ -17,15 +17,13 @@ toggling: first it replans from the current state; if the pair stalls again, it 
 place ahead of the person as blocked (an `avoid` disc) and plans another route (dropping the
 marks again when no route avoids them). Each recovery is logged in the heartbeat's detail
 and counted in metrics.json. A goal the planner had to relax (another heading) is said there
-too, as `goal_note`.
+too, as `plan_note` (GlobalPath.note).
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,16 +36,8 @@ from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
-from planning import global_planner
 from planning.config import PlanningConfig
-from planning.footprint import Footprint
-from planning.global_planner import (
-    GlobalPath,
-    GlobalPlannerConfig,
-    endpoint_problem,
-    plan_global,
-    robot_goal,
-)
+from planning.global_planner import GlobalPath, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.progress import ProgressMonitor, Recovery
@@ -65,102 +55,13 @@ GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is 
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
 
 
-# --- Adapter to the shared planning interface ----------------------------------------------
-# The agreed interface is plan_global(grid, q, PersonGoal, params, cfg, avoid=...) -> GlobalPath
-# with .note and distinct status codes for a goal in a wall, off the map and no passage. The
-# global planner on this branch still takes a robot goal q, has no avoid discs and no goal
-# relaxation, and one status for "no passage" and "no path within the time limit". Until the
-# interface lands, PersonGoal, plan_to_person_goal and definite_failure stand in for it here.
-RELAXED_HEADINGS = 16  # final headings tried when the asked one (or the natural one) collides
-
-
-@dataclass(frozen=True)
-class PersonGoal:
-    x: float  # the person's destination [m]
-    y: float  # [m]
-    tolerance: float = 0.5  # [m]
-    theta: float | None = None  # final heading of the pair; None = any heading
-
-
-def grid_with_discs(
-    grid: OccupancyGrid,
-    discs: Sequence[tuple[float, float, float]],
-    keep_clear: tuple[float, float, float, float, float],
-) -> OccupancyGrid:
-    """A copy of the grid with every disc (x, y, radius) marked occupied, except within r of
-    the segment keep_clear = (x0, y0, x1, y1, r) (the pair where it stands: it must leave)."""
-    rows, cols = np.indices(grid.occupied.shape)
-    cx, cy = grid.cell_center(rows, cols)
-    marked = np.zeros(grid.occupied.shape, dtype=bool)
-    for x, y, r in discs:
-        marked |= np.hypot(cx - x, cy - y) <= r
-    x0, y0, x1, y1, r = keep_clear
-    dx, dy = x1 - x0, y1 - y0
-    u = np.clip(((cx - x0) * dx + (cy - y0) * dy) / max(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
-    marked &= np.hypot(cx - x0 - u * dx, cy - y0 - u * dy) > r
-    return OccupancyGrid(
-        grid.occupied | marked, grid.resolution, grid.origin, grid.unknown, grid.name
-    )
-
-
-def plan_to_person_goal(
-    grid: OccupancyGrid,
-    q_start: np.ndarray,
-    goal: PersonGoal,
-    params: ModelParams,
-    cfg: GlobalPlannerConfig,
-    *,
-    avoid: Sequence[tuple[float, float, float]] = (),
-) -> tuple[GlobalPath, str]:
-    """The global path to the person's goal and a note of what was relaxed ("" if nothing):
-    the asked heading, or with none the heading from the person to the goal, else the
-    nearest of RELAXED_HEADINGS whose final configuration is clear."""
-    xh, yh = person_position(Q(*q_start))
-    # The shared interface avoids person positions only; marking cells blocks the robot too,
-    # so the pair's own place (person, leash, robot, with margins) stays free.
-    reach = max(params.robot_radius, params.person_radius) + cfg.margin + 4 * grid.resolution
-    here = (float(xh), float(yh), float(q_start[0]), float(q_start[1]), reach)
-    planning_grid = grid_with_discs(grid, avoid, here) if avoid else grid
-    travel = math.atan2(goal.y - yh, goal.x - xh)  # the direction the pair arrives from
-    wanted = goal.theta if goal.theta is not None else travel
-
-    def preference(heading: float) -> tuple[float, float]:
-        """Nearest to the wanted heading first; of two as near, the one nearer the travel."""
-        return (
-            round(abs(math.remainder(heading - wanted, 2 * math.pi)), 9),
-            abs(math.remainder(heading - travel, 2 * math.pi)),
-        )
-
-    candidates = sorted(
-        (math.remainder(wanted + 2 * math.pi * k / RELAXED_HEADINGS, 2 * math.pi)
-         for k in range(RELAXED_HEADINGS)),
-        key=preference,
-    )  # fmt: skip
-    fp = Footprint(planning_grid, params, cfg.margin, cfg.leash_clearance)
-    heading = next(
-        (h for h in candidates
-         if not endpoint_problem(fp, robot_goal(goal.x, goal.y, h, params), "goal")),
-        wanted,
-    )  # fmt: skip
-    path = plan_global(
-        planning_grid, q_start, robot_goal(goal.x, goal.y, heading, params), params, cfg
-    )
-    note = ""
-    if (
-        path.ok
-        and goal.theta is not None
-        and abs(math.remainder(heading - goal.theta, 2 * math.pi)) > 1e-9
-    ):
-        note = f"heading {goal.theta:.2f} infeasible: planned to heading {heading:.2f}"
-    return path, note
-
-
-def definite_failure(path: GlobalPath) -> bool:
-    """Whether the planner's failure is final for this goal and map (goal in a wall or off the
-    map, no passage wide enough), as opposed to one worth retrying (no path found in time)."""
-    if path.status == global_planner.STATUS_GOAL_IN_COLLISION:
-        return True
-    return path.status == global_planner.STATUS_UNREACHABLE and path.reason.startswith("no passage")
+#: Global planner statuses that are final for a goal and a map (retrying cannot help); any
+#: other failure (no route found within the search budget, a start in collision) is retried.
+DEFINITE_FAILURES = (
+    global_path_lcmt.GOAL_IN_COLLISION,
+    global_path_lcmt.GOAL_OFF_MAP,
+    global_path_lcmt.NO_PASSAGE,
+)
 
 
 def person_goal(msg: guide_goal_lcmt) -> PersonGoal:
@@ -207,7 +108,7 @@ class PlanningNode(Node):
         self._path_goal: tuple | None = None
         self._path_utime = 0
         self._path_msg: global_path_lcmt | None = None
-        self.goal_note = ""  # what the planner relaxed of the current goal, "" if nothing
+        self.plan_note = ""  # what the planner relaxed to plan (GlobalPath.note), "" if nothing
         self.unreachable = ""  # why the current goal cannot be reached, "" while it may be
         self.last_plan: LocalPlanResult | None = None
         self._last_plan_utime = 0
@@ -360,16 +261,16 @@ class PlanningNode(Node):
         only a definite failure without them makes the goal unreachable."""
         assert self.goal is not None and self.grid is not None
         cfg = self.cfg.global_planner
-        path, note = plan_to_person_goal(
-            self.grid, q, self.goal, self.params, cfg, avoid=self.avoid
-        )
+        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid)
         if not path.ok and self.avoid:
             self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
                                    f"{path.reason}; planning without them", now)  # fmt: skip
             self.avoid.clear()
-            path, note = plan_to_person_goal(self.grid, q, self.goal, self.params, cfg)
-        self.path, self.goal_note = path, note
-        self.unreachable = f"goal unreachable: {path.reason}" if definite_failure(path) else ""
+            path = plan_global(self.grid, q, self.goal, self.params, cfg)
+        self.path, self.plan_note = path, path.note
+        self.unreachable = (
+            f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""
+        )
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
@@ -437,10 +338,12 @@ class PlanningNode(Node):
         p = self.path
         msg = global_path_lcmt()
         msg.utime, msg.goal_id, msg.status = now, self.goal_id, p.status
-        msg.reason, msg.planner = p.reason[:200], p.planner
+        msg.reason, msg.planner, msg.note = p.reason[:200], p.planner, p.note[:200]
         msg.plan_time_ms, msg.length = p.plan_time_ms, p.length
+        msg.time_estimate_s = p.time_estimate_s if p.ok else 0.0
         msg.num_points = len(p.waypoints)
         msg.x, msg.y, msg.theta, msg.phi, msg.l = (p.waypoints[:, i].tolist() for i in range(5))
+        msg.t = p.times.tolist()
         msg.valid = p.ok
         return msg
 
@@ -469,7 +372,7 @@ class PlanningNode(Node):
             "global_replans": self.replans,
             "global_status": None if self.path is None else self.path.status,
             "global_reason": "" if self.path is None else self.path.reason,
-            "goal_note": self.goal_note,
+            "plan_note": self.plan_note,
             "unreachable": self.unreachable,
             "progress_m": self.progress.best,
             "recovery_count": len(self.recoveries),

@@ -67,7 +67,7 @@ def test_a_relaxed_heading_is_said_in_the_terminal(tmp_path, capsys):
     base = SCENARIOS / "goal_heading_into_wall"  # heading pi/2 puts the robot past the wall
     _code, lines, m = lockstep(variant(tmp_path, base, timeout_s=2.0), tmp_path, capsys)
     said = [line for line in lines if line.startswith("planning: heading 1.57 infeasible")]
-    assert said and m["goal_note"] == said[0].removeprefix("planning: ")
+    assert said and m["plan_note"] == said[0].removeprefix("planning: ")
     assert m["outcome"] == "timeout"  # 2 s: only the start of the mission was wanted
 
 
@@ -135,7 +135,7 @@ def test_the_monitor_shows_each_planning_event_once():
         msg = process_status_lcmt()
         msg.name = "planning"
         msg.detail = json.dumps(
-            {"goal_note": note, "recovery_count": count, "recoveries": recoveries}
+            {"plan_note": note, "recovery_count": count, "recoveries": recoveries}
         )
         monitor.on_peer_status(msg)
         return monitor.take_events()
