@@ -1,8 +1,9 @@
 """Metrics of a guided run, computed from its LCM log alone (DESIGN section 6, issue 7):
 success, time to goal, collisions, minimum clearances of robot, person and leash, slack
 episodes and the person's speed during them, solve-time and control-period statistics,
-localization and tracking errors against the simulator's ground truth, and planning's
-recoveries and goal note. The runner adds `outcome` and `outcome_reason`."""
+localization and tracking errors against the simulator's ground truth, planning's recoveries
+and plan note, and the time to goal against the first plan's own estimate. The runner adds
+`outcome` and `outcome_reason`."""
 
 from __future__ import annotations
 
@@ -126,6 +127,13 @@ def compute_metrics(
     if status is not None:
         out["control_status_detail"] = json.loads(status.detail or "{}")
     out.update(_planning_report(log))
+    first_plan = next((p for p in log.messages.get("global_path", []) if p.valid), None)
+    if first_plan is not None:
+        # The goal is to arrive within 1.5x the first feasible plan's own estimate.
+        out["plan_time_estimate_s"] = float(first_plan.time_estimate_s)
+        ttg = out.get("time_to_goal_s")
+        if ttg is not None and first_plan.time_estimate_s > 0:
+            out["time_to_goal_over_estimate"] = float(ttg / first_plan.time_estimate_s)
     return out
 
 

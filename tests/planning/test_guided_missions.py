@@ -10,17 +10,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
 from apps import run_lockstep
 from core.mission import MissionNode
-from core.mission_log import MissionLog
-from core.model import ModelParams, Q, person_position
 from core.scenario import Scenario
 from lcmtypes.process_status_lcmt import process_status_lcmt
-from planning.config import PlanningConfig
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
 MAPS = Path(__file__).parent / "maps"
@@ -95,20 +91,6 @@ def test_a_start_inside_a_wall_is_a_one_line_error(app, who, start, person, tmp_
 
 
 # --- missions that must succeed ----------------------------------------------------------------
-def stand_in_time_estimate(run_dir: Path) -> float:
-    """The first global plan's time to goal, as this test estimates it until the global
-    planner publishes its own (GlobalPath.time_estimate_s): the person's path at the local
-    planner's guiding pace plus the robot's moves with the person standing at its top speed."""
-    log = MissionLog.load(run_dir / "run.lcmlog", channels=["global_path"])
-    p = next(g for g in log.messages["global_path"] if g.status == 0)
-    q = np.array([p.x, p.y, p.theta, p.phi, p.l])
-    xh, yh = person_position(Q(*q))
-    person = np.hypot(np.diff(xh), np.diff(yh))
-    robot = np.hypot(np.diff(q[0]), np.diff(q[1]))
-    pace = PlanningConfig().local.lookahead_speed
-    return float(person.sum() / pace + robot[person < 1e-6].sum() / ModelParams().max_speed)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "scenario", [SCENARIOS / "door_straight_100", MAPS / "corridor_junction"], ids=lambda p: p.name
@@ -123,8 +105,9 @@ def test_doorway_and_junction_missions_reach_the_goal_in_time(scenario, tmp_path
     run_dir = Path(proc.stdout.strip().splitlines()[-1])
     m = json.loads((run_dir / "metrics.json").read_text())
     assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
-    estimate = stand_in_time_estimate(run_dir)
-    assert m["time_to_goal_s"] <= 1.5 * estimate, (m["time_to_goal_s"], estimate, m["recoveries"])
+    # within 1.5x the first feasible plan's own estimate (GlobalPath.time_estimate_s)
+    assert m["plan_time_estimate_s"] > 0
+    assert m["time_to_goal_over_estimate"] <= 1.5, (m["time_to_goal_s"], m["recoveries"])
 
 
 def test_the_monitor_shows_each_planning_event_once():
