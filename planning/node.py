@@ -254,9 +254,11 @@ class PlanningNode(Node):
             self._stalls_in_a_row = 0
             self.unreachable = ""
         if self._needs_global_plan(q, goal_key, now):
-            self._plan_path(q, now, goal_key)
+            # A new plan for the same goal continues the progress window (a pair that strays
+            # and replans again and again in one place is stalled too).
+            self._plan_path(q, now, goal_key, keep_window=goal_key == self._path_goal)
 
-    def _plan_path(self, q: np.ndarray, now: int, goal_key: tuple) -> None:
+    def _plan_path(self, q: np.ndarray, now: int, goal_key: tuple, *, keep_window: bool) -> None:
         """Plan from q; a plan around blocked places that fails is retried without them, and
         only a definite failure without them makes the goal unreachable."""
         assert self.goal is not None and self.grid is not None
@@ -275,7 +277,7 @@ class PlanningNode(Node):
         self.replans += 1
         self.planner.reset()
         if path.ok:
-            self.progress.reset(self._person_path(path))
+            self.progress.reset(self._person_path(path), keep_window=keep_window)
         self._path_msg = self._path_message(now)
         self.publish("global_path", self._path_msg)
 
@@ -311,7 +313,7 @@ class PlanningNode(Node):
             f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f})"
         )
         self._stalls_in_a_row += 1
-        x, y = mon.point_ahead(cfg.avoid_ahead_m)
+        x, y = mon.point_ahead((float(xh), float(yh)), cfg.avoid_ahead_m)
         assert self.goal is not None
         # The place ahead is no detour's business when it is the goal itself.
         by_goal = (
@@ -324,7 +326,7 @@ class PlanningNode(Node):
         else:
             self._record("replan", f"{stalled}; replanning from here", now)
         assert self._path_goal is not None
-        self._plan_path(q, now, self._path_goal)
+        self._plan_path(q, now, self._path_goal, keep_window=False)  # a fresh attempt
 
     def _record(self, kind: str, reason: str, now: int) -> None:
         self.recoveries.append(Recovery(round(now * 1e-6, 3), kind, reason))

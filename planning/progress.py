@@ -9,7 +9,10 @@ a `Recovery` (time, kind, reason) that the heartbeat reports and metrics.json co
 
 Progress is the furthest arc length along the plan's person path the person has reached (a
 pair going back and forth makes none). The person is projected onto the path near that point
-only, so a path that folds back on itself is not short-cut.
+only, so a path that folds back on itself is not short-cut. A plan replaced for an ordinary
+reason (the pair strayed from it) continues the window, with the progress made on each plan
+added up, so that a pair replanning again and again in one place is still seen to stall; a
+recovery starts a fresh window.
 """
 
 from __future__ import annotations
@@ -42,16 +45,23 @@ class ProgressMonitor:
         self.cfg = cfg
         self._points = np.zeros((0, 2))
         self._s = np.zeros(0)  # arc length at each point [m]
-        self._history: deque[tuple[float, float]] = deque()  # (t, best) over the window
+        # (t, progress summed over the plans of the window) over the window
+        self._history: deque[tuple[float, float]] = deque()
+        self._base = 0.0  # progress made on earlier plans of the window [m]
         self.best = 0.0  # furthest arc length reached on the current plan [m]
 
-    def reset(self, person_path: np.ndarray) -> None:
-        """Start over on a new plan, given as its (N, 2) person positions."""
+    def reset(self, person_path: np.ndarray, *, keep_window: bool = False) -> None:
+        """Follow a new plan, given as its (N, 2) person positions; `keep_window` continues the
+        current window (the plan was replaced, the attempt goes on) instead of starting one."""
         pts = np.asarray(person_path, dtype=float).reshape(-1, 2)
         self._points = pts
         seg = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
-        self._history.clear()
+        if keep_window and self._history:
+            self._base = self._history[-1][1]
+        else:
+            self._history.clear()
+            self._base = 0.0
         self.best = 0.0
 
     @property
@@ -82,13 +92,14 @@ class ProgressMonitor:
     def update(self, t: float, xy: tuple[float, float]) -> None:
         """Record the person at xy at time t [s]."""
         self.best = max(self.best, self.project(xy))
-        self._history.append((t, self.best))
+        self._history.append((t, self._base + self.best))
         # Keep one sample at or before t - window: the progress "window_s ago".
         while len(self._history) > 1 and self._history[1][0] <= t - self.cfg.window_s:
             self._history.popleft()
 
     def advance_in_window(self) -> float | None:
-        """Progress over the last `window_s` [m]; None until that much time was observed."""
+        """Progress over the last `window_s` [m], summed over the plans followed in it; None
+        until that much time was observed."""
         if not self._history:
             return None
         (t0, b0), (t1, b1) = self._history[0], self._history[-1]
@@ -101,9 +112,14 @@ class ProgressMonitor:
             return False
         return advance < self.cfg.min_advance_m
 
-    def point_ahead(self, distance: float) -> tuple[float, float]:
-        """The path's person position `distance` beyond the progress so far (its end at most)."""
-        s = min(self.best + distance, self.length)
-        x = float(np.interp(s, self._s, self._points[:, 0]))
-        y = float(np.interp(s, self._s, self._points[:, 1]))
-        return x, y
+    def point_ahead(self, xy: tuple[float, float], distance: float) -> tuple[float, float]:
+        """The first point of the plan's person path beyond the progress so far that lies
+        `distance` or more from xy, straight-line (the path's end when none does): where a pair
+        standing at xy is trying to go. Straight-line, because a person waiting while the robot
+        repositions stays put for metres of the plan."""
+        s = np.linspace(self.best, self.length, max(2, int((self.length - self.best) / 0.05) + 1))
+        x = np.interp(s, self._s, self._points[:, 0])
+        y = np.interp(s, self._s, self._points[:, 1])
+        far = np.flatnonzero(np.hypot(x - xy[0], y - xy[1]) >= distance)
+        k = int(far[0]) if far.size else len(s) - 1
+        return float(x[k]), float(y[k])

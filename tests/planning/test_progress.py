@@ -79,9 +79,38 @@ def test_a_path_folding_back_is_followed_not_short_cut():
     assert mon.best == pytest.approx(0.5, abs=1e-9)
 
 
-def test_point_ahead_lies_on_the_plan_beyond_the_progress():
+def test_point_ahead_lies_on_the_plan_beyond_the_progress_at_a_distance():
     mon = ProgressMonitor(CFG)
     mon.reset(straight())
-    mon.update(0.0, (2.0, 0.1))
-    assert mon.point_ahead(1.0) == pytest.approx((3.0, 0.0))
-    assert mon.point_ahead(100.0) == pytest.approx((10.0, 0.0))
+    mon.update(0.0, (2.0, 0.0))
+    assert mon.point_ahead((2.0, 0.0), 1.0) == pytest.approx((3.0, 0.0), abs=0.03)
+    assert mon.point_ahead((2.0, 0.0), 100.0) == pytest.approx((10.0, 0.0))
+    # A person path that goes 0.5 m east and comes back before heading north (a pull out of
+    # the way and back): 1 m along it is 0.3 m from the person; 1 m away is on the north leg.
+    zigzag = np.array([[2.0, 0.0], [2.5, 0.0], [2.0, 0.3], [2.0, 3.0]])
+    mon.reset(zigzag)
+    mon.update(0.0, (2.0, 0.0))
+    assert mon.point_ahead((2.0, 0.0), 1.0) == pytest.approx((2.0, 1.0), abs=0.05)
+
+
+def test_a_replaced_plan_continues_the_window_and_a_fresh_one_starts_it():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    run(mon, np.full(60, 2.0))  # 6 s standing at x = 2
+    mon.reset(straight() + np.array([2.0, 0.0]), keep_window=True)  # replanned from where it stands
+    for k in range(60, 101):
+        mon.update(k * DT, (2.0, 0.0))
+    assert mon.stalled()  # 10 s in one place, over two plans
+    mon.reset(straight() + np.array([2.0, 0.0]))  # a recovery: a fresh window
+    assert not mon.stalled() and mon.advance_in_window() is None
+
+
+def test_progress_on_two_plans_adds_up():
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    for k in range(50):  # 5 s, 0.06 m along
+        mon.update(k * DT, (0.06 * k / 49, 0.0))
+    mon.reset(straight() + np.array([0.06, 0.5]), keep_window=True)  # replanned from beside
+    for k in range(50, 101):  # 5 s, 0.06 m along the new one
+        mon.update(k * DT, (0.06 + 0.06 * (k - 50) / 50, 0.5))
+    assert mon.advance_in_window() == pytest.approx(0.12, abs=1e-6) and not mon.stalled()
