@@ -8,6 +8,7 @@ of each process's parameters.
     person: {phi: 0.0, l: 1.2} # bearing in robot frame (0 = behind) [rad], distance [m]
                                # or absolute: {x: 0.3, y: 2.0}
     goal: {x: 17.0, y: 6.0, theta: 1.57, tolerance: 0.5}  # the person's destination [m, m, rad, m]
+                               # theta is optional: omitted, any final heading will do
     timeout_s: 120.0
     seed: 0
     model: {...}   # core.model.ModelParams overrides
@@ -28,11 +29,13 @@ import numpy as np
 
 from core.config import ConfigError, from_dict, load_yaml
 from core.model import ModelParams, Q, person_position
+from core.occupancy_map import OccupancyGrid
 from core.se2 import wrap_angle
 
 T = TypeVar("T")
 
 PROCESS_SECTIONS = ("sim", "perception", "planning", "control")
+LEASH_SAMPLES = 25  # points checked along the start's leash [-]
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,7 @@ class PersonStart:
 class Goal:
     x: float  # the person's destination [m]
     y: float  # [m]
-    theta: float = 0.0  # final heading of the pair [rad]
+    theta: float | None = None  # final heading of the pair [rad]; None = any heading
     tolerance: float = 0.5  # reached when the person is within this distance [m]
 
 
@@ -137,3 +140,32 @@ class Scenario:
 
     def person_start_xy(self) -> tuple[float, float]:
         return person_position(Q(*self.initial_q()))
+
+    def start_problems(self, grid: OccupancyGrid) -> list[str]:
+        """What keeps the pair from standing at its start: the robot's or the person's
+        footprint off the map or overlapping a wall (or unknown space), or the leash between
+        them through a wall. Empty when the start is sound."""
+        px, py = (float(v) for v in self.person_start_xy())
+        x_min, x_max, y_min, y_max = grid.extent
+        out = []
+        for who, x, y, radius in (
+            ("robot", self.start.x, self.start.y, self.model.robot_radius),
+            ("person", px, py, self.model.person_radius),
+        ):
+            if not (x_min <= x < x_max and y_min <= y < y_max):
+                out.append(f"the {who} starts at ({x:.2f}, {y:.2f}), outside the map")
+            elif (clearance := float(grid.distance_at(x, y, blocked=True))) < radius:
+                out.append(
+                    f"the {who} starts inside a wall at ({x:.2f}, {y:.2f}): {clearance:.2f} m "
+                    f"from the nearest obstacle, its radius is {radius:.2f} m"
+                )
+        s = np.linspace(0.0, 1.0, LEASH_SAMPLES)
+        lx, ly = px + s * (self.start.x - px), py + s * (self.start.y - py)
+        if not out and grid.is_occupied(lx, ly).any():
+            out.append("the leash from the person to the robot crosses a wall at the start")
+        return out
+
+    def check_start(self, grid: OccupancyGrid) -> None:
+        """Raise ConfigError (one line, every problem) when the start is not sound."""
+        if problems := self.start_problems(grid):
+            raise ConfigError(f"{self.path}: start: {'; '.join(problems)}")
