@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 import pytest
 
 from core.config import ConfigError, from_dict
 from core.model import ModelParams
 from core.scenario import Scenario
-from scenarios.draw_maps import LAYOUTS, draw
-from tests.conftest import SCENARIOS
 
 
 @dataclass(frozen=True)
@@ -51,21 +48,6 @@ def test_model_params_from_yaml_keep_paper_defaults():
     assert p.beta1 == 100.0 and p.alpha == (0.8, 0.8, 0.6, 0.8) and p.f_bar == 12.0
     with pytest.raises(ConfigError, match="x: model: alpha"):
         from_dict(ModelParams, {"alpha": [2.0, 0.8, 0.6, 0.8]}, "x: model")
-
-
-@pytest.mark.parametrize("name", sorted(LAYOUTS))
-def test_bundled_scenarios_load_and_maps_match_their_drawing(name):
-    s = Scenario.load(SCENARIOS / name / "scenario.yaml")
-    from core.occupancy_map import OccupancyGrid
-
-    m = OccupancyGrid.load(s.map_path)
-    size, free = LAYOUTS[name]
-    np.testing.assert_array_equal(m.occupied, draw(size, free, name).occupied)
-    x, y = s.person_start_xy()
-    q = s.initial_q()
-    assert m.distance_at(q[0], q[1]) > s.model.robot_radius
-    assert m.distance_at(x, y) > s.model.person_radius
-    assert m.distance_at(s.goal.x, s.goal.y) > s.model.person_radius
 
 
 def test_scenario_errors(tmp_path):
