@@ -10,7 +10,7 @@ import pytest
 
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Pose2, Scenario
-from scenarios import catalog
+from scenarios import catalog, crop_map
 from scenarios.draw_maps import LAYOUTS, draw_layout
 from tests.conftest import SCENARIOS
 
@@ -35,8 +35,9 @@ def test_drawn_maps_match_their_layout(name):
     np.testing.assert_array_equal(m.occupied, draw_layout(name).occupied)
 
 
-def test_at_least_fourteen_new_scenarios():
-    assert len(BUNDLED) - 3 >= 14
+def test_at_least_fourteen_new_scenarios_and_two_real_buildings():
+    real = [n for n in BUNDLED if n.startswith("real_")]
+    assert len(BUNDLED) - 3 >= 14 and len(real) >= 2
 
 
 @pytest.mark.parametrize("name", sorted(n for n in BUNDLED if n.startswith("real_")))
@@ -70,3 +71,20 @@ def test_catalog_errors_name_the_problem(tmp_path):
     with pytest.raises(catalog.CatalogError, match="no scenario named nope"):
         catalog.select(BUNDLED, ["nope"])
     assert list(catalog.select(BUNDLED, ["s_bend", "dead_end"])) == ["s_bend", "dead_end"]
+
+
+def test_crop_keeps_thin_walls_when_coarsening_and_closes_the_map():
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[:, 31] = True  # a one-cell wall at x = 1.55-1.60 (0.05 m cells)
+    unknown = np.zeros_like(occ)
+    unknown[30:, :10] = True
+    grid = OccupancyGrid(occ, 0.05, (0.0, 0.0), unknown)
+    out = crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.1)
+    assert out.resolution == pytest.approx(0.1) and out.occupied.shape == (20, 30)
+    assert out.occupied[:, 15].all() and not out.occupied[5:15, 16:29].any()
+    assert out.unknown[15:, :5].all()
+    closed = crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.1, unknown_as_wall=True)
+    assert closed.occupied[15:, :5].all() and not closed.unknown.any()
+    assert closed.occupied[0].all() and closed.occupied[:, -1].all()
+    with pytest.raises(ValueError, match="whole multiple"):
+        crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.07)
