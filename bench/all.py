@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-SKIP = {"all", "common"}
+SKIP = {"all", "common", "executors", "suite_job"}  # helpers, not benchmarks
 
 
 def main() -> int:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from core.config import from_dict
+
 
 def _require_positive(obj: object, *names: str) -> None:
     """A zero or negative rate, size or mass makes no sense: reject it when the YAML is read."""
@@ -68,7 +70,7 @@ class LeashConfig:
     """A nearly inextensible leash with a load cell at the robot end."""
 
     length: float | None = None  # rest length l0, centre to centre [m]; None = model's
-    stiffness: float = 2000.0  # spring constant beyond l0 (leash + the person's arm) [N/m]
+    stiffness: float = 2000.0  # spring constant of the leash itself beyond l0 [N/m]
     damping: float = 150.0  # damping beyond l0 [N*s/m]
     slack_tension: float = 3.0  # load-cell reading of the hanging leash when slack [N]
     cell_noise: float = 3.0  # load-cell noise std [N]
@@ -81,14 +83,20 @@ class LeashConfig:
 @dataclass(frozen=True)
 class PersonConfig:
     """The guided person: a mass pulled along the leash against a walking resistance
-    F_resist = breakaway + resistance * v, who turns toward the leash after a reaction delay."""
+    F_resist = breakaway + resistance * v (+ overspeed_resistance above the comfortable speed),
+    who turns toward the leash after a reaction delay, plus a preferred heading offset that
+    wanders. The defaults are the `default` profile of PERSON_PROFILES: a person who does not
+    follow the model exactly (its 1 s person prediction error is near the paper's 0.176 m)."""
 
     radius: float | None = None  # collision footprint [m]; None = the scenario model's
     mass: float = 70.0  # [kg]
     breakaway: float = 18.5  # pull needed to start/keep walking (Coulomb-like) [N]
-    resistance: float = 90.0  # walking resistance per speed [N*s/m]
+    resistance: float = 90.0  # walking resistance per speed (the model's beta1) [N*s/m]
     lateral_resistance: float = 400.0  # resistance to side-stepping [N*s/m]
+    arm_stiffness: float = 1e9  # the arm holding the leash gives this much, in series [N/m]
     max_speed: float = 0.8  # walking speed limit [m/s]
+    comfortable_speed: float = 0.8  # above it the person resists more [m/s]
+    overspeed_resistance: float = 150.0  # extra resistance per speed above it [N*s/m]
     reaction_delay: float = 0.3  # the person turns toward where the leash pulled this long ago [s]
     turn_time_constant: float = 0.3  # heading follows the delayed leash direction [s]
     step_frequency: float = 1.8  # [Hz] (two steps per stride)
@@ -100,6 +108,17 @@ class PersonConfig:
     hesitation_rate: float = 0.2  # events per second of walking [1/s]
     hesitation_duration: float = 0.3  # [s]
     hesitation_strength: float = 1.2  # extra resistance during one, fraction [-]
+    # Stops: Poisson events (per second of walking) in which the person stands and holds back
+    # with up to `stop_hold_force` beyond the breakaway for a random 1-2 s.
+    stop_rate: float = 0.0  # [1/s]
+    stop_min_s: float = 1.0  # [s]
+    stop_max_s: float = 2.0  # [s]
+    stop_hold_force: float = 40.0  # [N]
+    # Heading offset from the leash direction: a constant preference (walking beside the
+    # robot's track, + = left) plus a slow random wander (OU, std and time constant).
+    walk_offset: float = 0.0  # [rad]
+    wander_angle: float = 0.0  # [rad]
+    wander_time: float = 2.0  # [s]
     height: float = 1.7  # body height (rendered cylinder) [m]
     body_radius: float = 0.225  # rendered/occluding body radius (0.45 m wide) [m]
 
@@ -109,12 +128,36 @@ class PersonConfig:
             "mass",
             "resistance",
             "lateral_resistance",
+            "arm_stiffness",
             "max_speed",
+            "comfortable_speed",
             "reaction_delay",
             "turn_time_constant",
+            "wander_time",
             "height",
             "body_radius",
         )
+        if not 0 < self.stop_min_s <= self.stop_max_s:
+            raise ValueError("need 0 < stop_min_s <= stop_max_s")
+        for name in ("stop_rate", "wander_angle", "overspeed_resistance", "stop_hold_force"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative, got {getattr(self, name)}")
+
+
+# People who are not the model: overrides of PersonConfig's defaults (the `default` profile),
+# chosen in a scenario's sim section (`sim: {profile: hesitant}`) or by the scenario suite.
+PERSON_PROFILES: dict[str, dict] = {
+    "default": {},
+    "compliant": {"walk_offset": 0.0, "wander_angle": 0.0, "stop_rate": 0.0},  # near the model
+    "slow": {"comfortable_speed": 0.3, "max_speed": 0.5},
+    "brisk": {"comfortable_speed": 0.8, "max_speed": 1.0, "resistance": 75.0},
+    "slow_reaction": {"reaction_delay": 0.6, "turn_time_constant": 0.5},
+    "quick_reaction": {"reaction_delay": 0.2, "turn_time_constant": 0.2},
+    "swaying": {"sway_force": 45.0, "lateral_resistance": 250.0},
+    "hesitant": {"stop_rate": 0.1},
+    "resisting": {"resistance": 160.0, "breakaway": 25.0},
+    "offset": {"walk_offset": 0.3},
+}
 
 
 @dataclass(frozen=True)
@@ -210,5 +253,24 @@ class SimConfig:
     gimbal: GimbalConfig = field(default_factory=GimbalConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
     rates: RatesConfig = field(default_factory=RatesConfig)
+    profile: str = "default"  # the person: a key of PERSON_PROFILES, under `person:` overrides
     noise: bool = True  # false: every noise source off (for tests of the deterministic parts)
     seed_offset: int = 0  # added to the run's seed, to vary the sim alone [-]
+
+    def __post_init__(self) -> None:
+        if self.profile not in PERSON_PROFILES:
+            raise ValueError(
+                f"profile must be one of {', '.join(PERSON_PROFILES)}, got {self.profile!r}"
+            )
+
+
+def sim_config(section: dict, where: str) -> SimConfig:
+    """A scenario's sim section as a SimConfig: the person is the section's profile (default
+    `default`) with the section's own `person:` keys over it."""
+    section = dict(section)
+    name = section.get("profile", "default")
+    overrides = PERSON_PROFILES.get(name, {}) if isinstance(name, str) else {}
+    person = section.get("person", {})
+    if isinstance(person, dict):
+        section["person"] = {**overrides, **person}
+    return from_dict(SimConfig, section, where)

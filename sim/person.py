@@ -2,13 +2,18 @@
 e_l, against a walking resistance, turning toward where the leash pulled a reaction delay ago.
 
 Along the person's heading:
-  m dv/dt = F cos(delta) - (F0 + b v) (1 + steps + effort noise + hesitations),
+  m dv/dt = F cos(delta) - (F0 + b v + b_over max(0, v - v_comfortable)) (1 + steps + effort
+            noise + hesitations),
 with F0 = `breakaway` acting like static friction (the person stands until pulled harder than
-F0, and stops when the pull goes away), b = `resistance` and delta the angle between the leash
-and the heading. Sideways: m dv_perp/dt = F sin(delta) + sway - b_lat v_perp. The walking speed
-is limited to `max_speed`. In steady walking F = F0 + b v, which is the paper's tension
-regression F = beta1 (v . e_l) + beta2; accelerations, steps, sway and the robot's gait spread
-the samples around it.
+F0, and stops when the pull goes away; during a random 1-2 s stop F0 grows by the hold force),
+b = `resistance` and delta the angle between the leash and the heading. Sideways:
+m dv_perp/dt = F sin(delta) + sway - b_lat v_perp. The walking speed is limited to `max_speed`.
+In steady walking F = F0 + b v, which is the paper's tension regression F = beta1 (v . e_l) +
+beta2; accelerations, steps, sway and the robot's gait spread the samples around it.
+
+The heading turns toward the delayed leash direction plus a preferred offset (walking beside
+the robot's track) and a slow random wander: this, not the dynamics along the leash, is what
+makes a real person's position hard to predict a second ahead.
 """
 
 from __future__ import annotations
@@ -39,6 +44,8 @@ class Person:
         self.effort = 0.0  # OU walking-effort variation [-]
         self.phase = 0.0  # step phase [rad]
         self.hesitating = 0.0  # time left in the current hesitation [s]
+        self.stopping = 0.0  # time left in the current stop [s]
+        self.wander = 0.0  # current random heading offset [rad]
         delay_ticks = max(1, round(cfg.reaction_delay / dt))
         self.leash_dirs: deque[float] = deque([heading] * delay_ticks, maxlen=delay_ticks)
 
@@ -57,11 +64,20 @@ class Person:
         c, dt = self.cfg, self.dt
         delayed = self.leash_dirs[0]
         self.leash_dirs.append(leash_dir)
-        if tension > 0.0:  # only a pulling leash tells the person where to go
-            self.heading = wrap_angle(
-                self.heading + wrap_angle(delayed - self.heading) * dt / c.turn_time_constant
-            )
         walking = self.v_par > WALKING_SPEED
+        if self.noise:
+            k = math.exp(-dt / c.wander_time)
+            self.wander = (
+                k * self.wander + math.sqrt(1 - k * k) * c.wander_angle * self.rand.normal()
+            )
+            self.stopping = max(0.0, self.stopping - dt)
+            if walking and self.stopping == 0.0 and self.rand.uniform() < c.stop_rate * dt:
+                self.stopping = c.stop_min_s + (c.stop_max_s - c.stop_min_s) * self.rand.uniform()
+        if tension > 0.0:  # only a pulling leash tells the person where to go
+            target = delayed + c.walk_offset + self.wander
+            self.heading = wrap_angle(
+                self.heading + wrap_angle(target - self.heading) * dt / c.turn_time_constant
+            )
         scale = 1.0
         sway = 0.0
         if self.noise:
@@ -80,12 +96,17 @@ class Person:
         delta = wrap_angle(leash_dir - self.heading)
         pull = tension * math.cos(delta)
         # Along the heading: Coulomb-like breakaway plus viscous resistance.
-        breakaway = c.breakaway * scale
+        breakaway = c.breakaway * scale + (c.stop_hold_force if self.stopping > 0.0 else 0.0)
         if abs(self.v_par) < 1e-6 and abs(pull) <= breakaway:
             self.v_par = 0.0
         else:
             sign = math.copysign(1.0, self.v_par if abs(self.v_par) >= 1e-6 else pull)
-            resist = sign * breakaway + c.resistance * scale * self.v_par
+            over = max(0.0, abs(self.v_par) - c.comfortable_speed) * sign
+            resist = (
+                sign * breakaway
+                + c.resistance * scale * self.v_par
+                + c.overspeed_resistance * scale * over
+            )
             v_new = self.v_par + (pull - resist) * dt / c.mass
             # Friction stops the person; it never drives them backwards.
             self.v_par = 0.0 if v_new * self.v_par < 0.0 else v_new

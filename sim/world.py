@@ -19,7 +19,7 @@ from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from sim.camera import CameraPose, DepthCamera, Gimbal
 from sim.collision import Body, Collision, WallDistance
-from sim.config import SimConfig
+from sim.config import SimConfig, sim_config
 from sim.leash import Leash
 from sim.lidar import Lidar
 from sim.odometry import Odometry
@@ -58,10 +58,10 @@ class World:
         self.grid = grid
         streams = [
             np.random.default_rng(s)
-            for s in np.random.SeedSequence(seed + cfg.seed_offset).spawn(4)
+            for s in np.random.SeedSequence(seed + cfg.seed_offset).spawn(5)
         ]
         rand = RandomStream(streams[0])
-        self._lidar_rng, self._camera_rng, self._cell_rng = streams[1:]
+        self._lidar_rng, self._camera_rng, self._cell_rng = streams[1:4]
         self.noise = cfg.noise
         self.tick_dt = cfg.robot.control_dt
         self.tick_utime = round(self.tick_dt * 1e6)
@@ -72,9 +72,11 @@ class World:
         self.robot = Body(ROBOT, start.robot_x, start.robot_y, r, walls)
         self.person_body = Body(PERSON, start.person_x, start.person_y, pr, walls)
         self.theta = start.robot_theta
-        self.leash = Leash(cfg.leash, cfg.leash.length or leash_length)
+        self.leash = Leash(cfg.leash, cfg.leash.length or leash_length, cfg.person.arm_stiffness)
         heading = math.atan2(start.robot_y - start.person_y, start.robot_x - start.person_x)
-        self.person = Person(cfg.person, heading, self.tick_dt, rand, self.noise)
+        self.person = Person(
+            cfg.person, heading, self.tick_dt, RandomStream(streams[4]), self.noise
+        )
         self.tracker = VelocityTracker(cfg.robot)
         self.gait = GaitNoise(cfg.robot, rand, self.noise)
         self.odometry = Odometry(cfg.odometry, rand, self.noise)
@@ -91,8 +93,10 @@ class World:
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, seed: int, cfg: SimConfig | None = None) -> World:
-        """The scenario's map, robot start and person start; `cfg` defaults to its sim section."""
-        cfg = scenario.section("sim", SimConfig) if cfg is None else cfg
+        """The scenario's map, robot start and person start; `cfg` defaults to its sim section
+        (with its person profile)."""
+        if cfg is None:
+            cfg = sim_config(scenario.sections.get("sim", {}), f"{scenario.path}: sim")
         s = scenario.start
         px, py = scenario.person_start_xy()
         m = scenario.model
