@@ -12,6 +12,7 @@ planner and the time-ratio quantiles.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -136,7 +137,7 @@ def jobs_for(found: dict[str, Path], planners, profiles, seeds: int) -> list[dic
 
 def main(argv: Sequence[str] | None) -> int:
     ap = parser("bench.scenarios", __doc__.splitlines()[0])
-    ap.add_argument("--scenarios-dir", type=Path, default=Path(catalog.__file__).parent,
+    ap.add_argument("--scenarios-dir", type=Path, default=catalog.BUNDLED,
                     help="a folder of scenario folders [the bundled scenarios/]")  # fmt: skip
     ap.add_argument("--only", nargs="+", metavar="NAME", help="these scenarios only")
     ap.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 per combination [1]")
@@ -166,10 +167,17 @@ def main(argv: Sequence[str] | None) -> int:
     t0 = time.perf_counter()
     progress = Progress(len(jobs))
     rows = []
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    stream = OUT_DIR / "scenarios.rows.jsonl"  # each row as it comes: a long run's partial result
     try:
-        with make_executor(args.executor, args.workers, args.address) as executor:
+        with (
+            make_executor(args.executor, args.workers, args.address) as executor,
+            stream.open("w") as rows_file,
+        ):
             for row in executor.run(run_job, jobs):
                 rows.append(row)
+                rows_file.write(json.dumps(row) + "\n")
+                rows_file.flush()
                 progress.update(row)
     except (ExecutorUnavailable, ValueError) as exc:
         raise UserError(str(exc)) from None
@@ -184,7 +192,6 @@ def main(argv: Sequence[str] | None) -> int:
             f"min on {args.executor} x {args.workers}, load {load0:.2f} at the start, "
             f"{machine()['load_avg_1min']:.2f} at the end")  # fmt: skip
     print(text)
-    OUT_DIR.mkdir(parents=True, exist_ok=True)
     (OUT_DIR / "scenarios.md").write_text(text + "\n")
     write_json("scenarios", {
         "command": " ".join(["python -m bench.scenarios", *(argv or sys.argv[1:])]),

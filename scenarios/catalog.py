@@ -12,6 +12,7 @@ from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 
 SCENARIO_FILE = "scenario.yaml"
+BUNDLED = Path(__file__).parent  # the scenarios shipped with the stack
 LEASH_SAMPLES = 25  # points checked along the start's leash [-]
 
 
