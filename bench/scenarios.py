@@ -2,7 +2,8 @@
 each mission in the lockstep runtime in a fresh worker process, behind a progress bar. Prints
 one markdown table (also bench/out/scenarios.md) and writes bench/out/scenarios.json: per
 mission success, outcome, time to goal and its ratio to the plan's own estimate, collisions,
-minimum clearances, slack episodes, local solve p95 and recoveries; then the success rate per
+minimum clearances, slack episodes, local solve p95, recoveries and how far the model's 1 s
+prediction of the person was off (the person profile's unpredictability); then the success rate per
 planner and the time-ratio quantiles.
 
     python -m bench.scenarios [--scenarios-dir DIR] [--only NAME ...] [--seeds N]
@@ -36,7 +37,8 @@ COLUMNS = (
     ("plan_estimate_s", "plan est. [s]"), ("time_ratio", "ratio"), ("collisions", "coll."),
     ("min_clear_robot_m", "clear robot [m]"), ("min_clear_person_m", "clear person [m]"),
     ("min_clear_leash_m", "clear leash [m]"), ("slack_episodes", "slack"),
-    ("solve_p95_ms", "solve p95 [ms]"), ("recoveries", "recov."), ("wall_s", "wall [s]"),
+    ("solve_p95_ms", "solve p95 [ms]"), ("recoveries", "recov."),
+    ("person_pred_1s_m", "person pred. 1 s [m]"), ("wall_s", "wall [s]"),
 )  # fmt: skip
 
 

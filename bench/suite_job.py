@@ -18,8 +18,10 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from apps.run_lockstep import run_mission
-from core.mission_log import MissionLog
+from core.identification import IdentificationConfig, prediction_errors, read_log
 from core.scenario import Scenario
 
 PLANNERS = ("default", "rigid", "paper")
@@ -65,14 +67,18 @@ def configured(scenario: Scenario, planner: str, profile: str | None) -> Scenari
     return dataclasses.replace(scenario, sections=sections)
 
 
-def plan_estimate_s(log_path: Path) -> float:
-    """The first successful global plan's own estimate of the time to goal [s] (NaN when the
-    planner publishes none)."""
-    log = MissionLog.load(log_path, channels=["global_path"])
-    for msg in log.messages.get("global_path", []):
-        if msg.status == 0 and msg.valid:
-            return float(getattr(msg, "time_estimate_s", math.nan))
-    return math.nan
+def person_prediction_error_m(log_path: Path, scenario: Scenario) -> float:
+    """RMS error [m] of the planner's model predicting the person 1 s ahead over the run's taut
+    windows (core.identification; NaN without any): how far the person strays from the model."""
+    l0 = scenario.model.leash_length
+    try:
+        rec = read_log(log_path, l0)
+    except ValueError:
+        return math.nan
+    with np.errstate(invalid="ignore", divide="ignore"):
+        _, person = prediction_errors(rec, np.array([scenario.model.alpha]), l0,
+                                      IdentificationConfig(horizon_s=1.0))  # fmt: skip
+    return float(person[0])
 
 
 def _number(value: object) -> float:
@@ -84,25 +90,27 @@ def mission_row(job: dict) -> dict:
     scenario = configured(Scenario.load(job["scenario"]), job["planner"], job["profile"])
     with tempfile.TemporaryDirectory() as tmp:
         result = run_mission(scenario, job["seed"], Path(tmp))
-        estimate = plan_estimate_s(Path(tmp) / "run.lcmlog")
+        person_error = person_prediction_error_m(Path(tmp) / "run.lcmlog", scenario)
     m = result.metrics
     clear = m.get("min_clearance_m", {})
-    ttg = _number(m.get("time_to_goal_s"))
     return {
         **job,
         "success": bool(m.get("success")),
         "outcome": result.outcome,
         "outcome_reason": result.reason,
-        "time_to_goal_s": ttg,
-        "plan_estimate_s": estimate,
-        "time_ratio": ttg / estimate if estimate > 0 else math.nan,
+        "time_to_goal_s": _number(m.get("time_to_goal_s")),
+        # the first feasible global plan's own estimate, and recoveries: in metrics.json where
+        # the planning node reports them (NaN otherwise)
+        "plan_estimate_s": _number(m.get("plan_time_estimate_s")),
+        "time_ratio": _number(m.get("time_to_goal_over_estimate")),
         "collisions": int(m.get("robot_collisions", 0)) + int(m.get("person_collisions", 0)),
         "min_clear_robot_m": _number(clear.get("robot")),
         "min_clear_person_m": _number(clear.get("person")),
         "min_clear_leash_m": _number(clear.get("leash")),
         "slack_episodes": len(m.get("slack_episodes", [])),
         "solve_p95_ms": _number(m.get("local_solve_time_ms", {}).get("p95")),
-        "recoveries": _number(m.get("recoveries")),
+        "recoveries": _number(m.get("recovery_count")),
+        "person_pred_1s_m": person_error,
         "sim_s": result.sim_s,
         "wall_s": result.wall_s,
     }

@@ -93,7 +93,7 @@ class PersonConfig:
     breakaway: float = 18.5  # pull needed to start/keep walking (Coulomb-like) [N]
     resistance: float = 90.0  # walking resistance per speed (the model's beta1) [N*s/m]
     lateral_resistance: float = 400.0  # resistance to side-stepping [N*s/m]
-    arm_stiffness: float = 1e9  # the arm holding the leash gives this much, in series [N/m]
+    arm_stiffness: float = 450.0  # the arm holding the leash gives this much, in series [N/m]
     max_speed: float = 0.8  # walking speed limit [m/s]
     comfortable_speed: float = 0.8  # above it the person resists more [m/s]
     overspeed_resistance: float = 150.0  # extra resistance per speed above it [N*s/m]
@@ -117,7 +117,7 @@ class PersonConfig:
     # Heading offset from the leash direction: a constant preference (walking beside the
     # robot's track, + = left) plus a slow random wander (OU, std and time constant).
     walk_offset: float = 0.0  # [rad]
-    wander_angle: float = 0.0  # [rad]
+    wander_angle: float = 0.1  # [rad]
     wander_time: float = 2.0  # [s]
     height: float = 1.7  # body height (rendered cylinder) [m]
     body_radius: float = 0.225  # rendered/occluding body radius (0.45 m wide) [m]
@@ -148,7 +148,9 @@ class PersonConfig:
 # chosen in a scenario's sim section (`sim: {profile: hesitant}`) or by the scenario suite.
 PERSON_PROFILES: dict[str, dict] = {
     "default": {},
-    "compliant": {"walk_offset": 0.0, "wander_angle": 0.0, "stop_rate": 0.0},  # near the model
+    # The person the sim had before the profiles: close to the model (1 s prediction error
+    # ~0.04 m); identifying the model on it gives the paper's alpha, beta and sigma.
+    "compliant": {"arm_stiffness": 1e9, "wander_angle": 0.0},
     "slow": {"comfortable_speed": 0.3, "max_speed": 0.5},
     "brisk": {"comfortable_speed": 0.8, "max_speed": 1.0, "resistance": 75.0},
     "slow_reaction": {"reaction_delay": 0.6, "turn_time_constant": 0.5},

@@ -14,7 +14,7 @@ import pytest
 from core.identification import IdentificationConfig, Recording, identify, read_log
 from core.model import Q, U, leash_speed, person_position, taut_rates
 from core.scenario import Scenario
-from sim.config import RatesConfig, SimConfig
+from sim.config import RatesConfig, sim_config
 from sim.excitation import record_excitation
 from tests.conftest import ROOT, SCENARIOS
 
@@ -77,7 +77,7 @@ def test_identification_recovers_known_model_parameters_exactly():
 def sim_log(tmp_path_factory):
     scenario = Scenario.load(SCENARIOS / "open_room")
     cfg = dataclasses.replace(
-        scenario.section("sim", SimConfig), rates=RatesConfig(camera=1.0, lidar=1.0)
+        sim_config({"profile": "compliant"}, "test: sim"), rates=RatesConfig(camera=1.0, lidar=1.0)
     )  # the images play no part here; fewer frames keep the test quick
     out = tmp_path_factory.mktemp("ident") / "excitation.lcmlog"
     return record_excitation(scenario, seed=3, seconds=90.0, out=out, cfg=cfg)
@@ -112,7 +112,8 @@ def test_identification_on_a_sim_log_recovers_the_sims_behaviour(sim_log):
     assert abs(res.alpha_optimised[0] - true_x) < 0.05
     assert abs(res.alpha_optimised[1] - true_y) < 0.05
     assert abs(res.alpha_optimised[2] - true_theta) < 0.05
-    # With the sim's defaults the paper's figures come out (issue 7's stated tolerances).
+    # With the compliant person the paper's figures come out (issue 7's stated tolerances); the
+    # default person gives way with its arm, which the fit reads as a stronger discount.
     np.testing.assert_allclose(res.alpha_optimised, (0.8, 0.8, 0.6, 0.8), atol=0.12)
     assert 90.0 < res.beta1 < 135.0 and 8.0 < res.beta2 < 24.0
     assert 10.0 < res.sigma < 20.0 and 0.68 < res.within_sigma < 0.84

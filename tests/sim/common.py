@@ -8,7 +8,7 @@ import numpy as np
 
 from core.node import Node
 from core.occupancy_map import OccupancyGrid
-from sim.config import SimConfig
+from sim.config import sim_config
 from sim.robot import Command, gamepad_from_command
 from sim.world import World, WorldStart
 
@@ -23,8 +23,10 @@ def box_grid(x0: float, x1: float, y0: float, y1: float, size=(10.0, 8.0)) -> Oc
 
 
 def make_world(start: WorldStart, *, noise: bool = False, grid=None, seed: int = 0) -> World:
+    """A world with the `compliant` person, whose mechanics these tests check against the
+    paper's regression (tests/sim/test_profiles.py covers the other people)."""
     return World(
-        SimConfig(noise=noise),
+        sim_config({"profile": "compliant", "noise": noise}, "test: sim"),
         grid if grid is not None else box_grid(0.2, 19.8, 0.2, 9.8, size=(20.0, 10.0)),
         start,
         leash_length=1.2,

@@ -11,7 +11,7 @@ import pytest
 
 from core.config import ConfigError
 from core.se2 import wrap_angle
-from sim.config import PERSON_PROFILES, PersonConfig, SimConfig, sim_config
+from sim.config import PERSON_PROFILES, LeashConfig, PersonConfig, SimConfig, sim_config
 from sim.person import Person
 from sim.randomness import RandomStream
 from sim.robot import Command
@@ -106,3 +106,21 @@ def test_hesitant_stops_last_one_to_two_seconds_and_slow_the_person():
     assert len(stops) >= 5
     assert all(1.0 - 2 * DT <= s <= 2.0 + 2 * DT for s in stops)
     assert np.mean(speed_in) < 0.6 * np.mean(speed_out)
+
+
+def test_the_default_person_wanders_but_the_compliant_one_follows_the_leash():
+    cmd = Command(0.6, 0.0, 0.0)
+    wander = [walk(world("default", s), 20.0, cmd)[250:, 3].std() for s in range(3)]
+    compliant = [walk(world("compliant", s), 20.0, cmd)[250:, 3].std() for s in range(3)]
+    assert np.mean(wander) > 1.8 * np.mean(compliant)  # leash angle spread [rad]
+
+
+def test_the_default_persons_arm_gives_way_under_the_pull():
+    stretch = {}
+    for name in ("default", "compliant"):
+        w = world(name, noise=False)
+        walk(w, 8.0, Command(0.5, 0.0, 0.0))
+        stretch[name] = (w.leash_distance - 1.2, w.spring)
+    k = 1.0 / (1.0 / LeashConfig().stiffness + 1.0 / PersonConfig().arm_stiffness)  # in series
+    assert stretch["default"][0] == pytest.approx(stretch["default"][1] / k, rel=0.15)
+    assert stretch["default"][0] > 3 * stretch["compliant"][0]
