@@ -34,7 +34,7 @@ def planner_overrides(planner: str) -> dict:
     """The scenario's planning section for a planner choice: `rigid` is a taut-only guide (the
     leash never goes slack), `paper` the paper-faithful local MPC formulation (with the paper's
     A* global planner where the global planner's config offers it)."""
-    from planning.global_planner import PLANNERS as GLOBAL_PLANNERS
+    from planning.global_planner import GlobalPlannerConfig
 
     if planner == "default":
         return {}
@@ -42,8 +42,11 @@ def planner_overrides(planner: str) -> dict:
         return {"global_planner": {"taut_only": True}}
     if planner == "paper":
         out: dict = {"formulation": "paper"}
-        if "astar" in GLOBAL_PLANNERS:
+        try:
+            GlobalPlannerConfig(planner="astar")
             out["global_planner"] = {"planner": "astar"}
+        except ValueError:
+            pass  # the node's global planner does not offer the paper's A*
         return out
     raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
 
