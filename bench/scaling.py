@@ -1,7 +1,8 @@
 """How the cost grows (issue 11): missions per hour against the number of workers (the scenario
 suite's local executor), local MPC solve time against horizon knots and against obstacle
 circles, and global planning time against map area (10 x 10 to 60 x 60 m office floors drawn
-here). Prints the tables, writes bench/out/scaling.json and bench/out/scaling.png.
+here). Prints the tables, writes bench/out/scaling.json and bench/out/scaling.png. Written
+against the planning interface of issue 10 (PersonGoal, GlobalPath.times).
 
     python -m bench.scaling [--workers 1 2 3] [--missions 4] [--skip-missions]
 """
@@ -25,7 +26,7 @@ from core.cli import UserError, parser, run_main
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from planning.config import PlanningConfig
-from planning.global_planner import plan_global, robot_goal
+from planning.global_planner import PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
 from scenarios import catalog
 from scenarios.draw_maps import draw
@@ -65,7 +66,7 @@ def global_scaling(repeats: int) -> list[dict]:
         c0 = ROOM / 2 + WALL / 2
         c1 = side - ROOM / 2 + WALL / 2
         q0 = np.array([c0 + 0.6, c0, 0.0, 0.0, s.model.leash_length])
-        goal = robot_goal(c1, c1, 0.0, s.model)
+        goal = PersonGoal(c1, c1)
         paths = [plan_global(grid, q0, goal, s.model, cfg) for _ in range(repeats)]
         ok = [p for p in paths if p.ok]
         t = stats_ms([p.plan_time_ms * 1e-3 for p in paths])
@@ -81,7 +82,7 @@ def local_scaling(solves: int) -> tuple[list[dict], list[dict]]:
     s = Scenario.load(catalog.find(catalog.BUNDLED)["paper_doorway"])
     grid = OccupancyGrid.load(s.map_path)
     cfg = s.section("planning", PlanningConfig)
-    goal = robot_goal(s.goal.x, s.goal.y, s.goal.theta, s.model)
+    goal = PersonGoal(s.goal.x, s.goal.y, s.goal.tolerance, s.goal.theta)
     path = plan_global(grid, s.initial_q(), goal, s.model, cfg.global_planner)
     if not path.ok:
         raise UserError(f"paper_doorway: global planner failed: {path.reason}")
@@ -93,7 +94,8 @@ def local_scaling(solves: int) -> tuple[list[dict], list[dict]]:
         for k, i in enumerate(idx):
             q = path.waypoints[i].copy()
             mode = int(path.modes[i])
-            plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=0.1 * k)
+            plan = planner.solve(q, mode, path.waypoints, path.modes, grid, t_now=0.1 * k,
+                                 times=path.times)  # fmt: skip
             out.append(plan.solve_time_ms * 1e-3)
             ok += plan.status == 0
         st = stats_ms(out)
