@@ -1,0 +1,90 @@
+"""The scenario suite: every bundled scenario loads, says what it tests, starts where the pair
+can stand, and the drawn maps equal their layouts in scenarios/draw_maps.py."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from core.occupancy_map import OccupancyGrid
+from core.scenario import Pose2, Scenario
+from scenarios import catalog, crop_map
+from scenarios.draw_maps import LAYOUTS, draw_layout
+from tests.conftest import SCENARIOS
+
+BUNDLED = catalog.find(SCENARIOS)
+
+
+@pytest.mark.parametrize("name", sorted(BUNDLED))
+def test_every_scenario_loads_and_its_start_is_valid(name):
+    path = BUNDLED[name]
+    s = Scenario.load(path)
+    assert s.name == name
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# ") and len(first) > 20, "the first line says what it tests"
+    grid = OccupancyGrid.load(s.map_path)
+    assert catalog.start_problems(s, grid) == []
+    assert grid.distance_at(s.goal.x, s.goal.y, blocked=True) > s.model.person_radius
+
+
+@pytest.mark.parametrize("name", sorted(LAYOUTS))
+def test_drawn_maps_match_their_layout(name):
+    m = OccupancyGrid.load(BUNDLED[name].parent / "map.yaml")
+    np.testing.assert_array_equal(m.occupied, draw_layout(name).occupied)
+
+
+def test_at_least_fourteen_new_scenarios_and_two_real_buildings():
+    real = [n for n in BUNDLED if n.startswith("real_")]
+    assert len(BUNDLED) - 3 >= 14 and len(real) >= 2
+
+
+@pytest.mark.parametrize("name", sorted(n for n in BUNDLED if n.startswith("real_")))
+def test_real_maps_are_small_text_maps(name):
+    s = Scenario.load(BUNDLED[name])
+    pgm = s.map_path.with_suffix(".pgm")
+    assert pgm.read_bytes()[:2] == b"P2"
+    assert OccupancyGrid.load(s.map_path).resolution >= 0.05
+    assert pgm.stat().st_size < 1_500_000
+
+
+def test_start_problems_are_found():
+    s = Scenario.load(BUNDLED["door_straight_080"])
+    grid = OccupancyGrid.load(s.map_path)
+    in_wall = dataclasses.replace(s, start=Pose2(6.9, 6.0, 0.0))  # robot in the door's wall
+    assert any("robot" in p for p in catalog.start_problems(in_wall, grid))
+    # robot just past the wall, person behind it in the start room: the leash crosses the wall
+    # (the door is at y 3.6-4.4)
+    through = dataclasses.replace(s, start=Pose2(7.5, 6.0, 0.0))
+    problems = catalog.start_problems(through, grid)
+    assert any("leash" in p for p in problems)
+    off = dataclasses.replace(s, start=Pose2(-3.0, 4.0, 0.0))
+    assert any("off the map" in p for p in catalog.start_problems(off, grid))
+
+
+def test_catalog_errors_name_the_problem(tmp_path):
+    with pytest.raises(catalog.CatalogError, match="no such folder"):
+        catalog.find(tmp_path / "nothere")
+    with pytest.raises(catalog.CatalogError, match="no sub-folder holds"):
+        catalog.find(tmp_path)
+    with pytest.raises(catalog.CatalogError, match="no scenario named nope"):
+        catalog.select(BUNDLED, ["nope"])
+    assert list(catalog.select(BUNDLED, ["s_bend", "dead_end"])) == ["s_bend", "dead_end"]
+
+
+def test_crop_keeps_thin_walls_when_coarsening_and_closes_the_map():
+    occ = np.zeros((40, 60), dtype=bool)
+    occ[:, 31] = True  # a one-cell wall at x = 1.55-1.60 (0.05 m cells)
+    unknown = np.zeros_like(occ)
+    unknown[30:, :10] = True
+    grid = OccupancyGrid(occ, 0.05, (0.0, 0.0), unknown)
+    out = crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.1)
+    assert out.resolution == pytest.approx(0.1) and out.occupied.shape == (20, 30)
+    assert out.occupied[:, 15].all() and not out.occupied[5:15, 16:29].any()
+    assert out.unknown[15:, :5].all()
+    closed = crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.1, unknown_as_wall=True)
+    assert closed.occupied[15:, :5].all() and not closed.unknown.any()
+    assert closed.occupied[0].all() and closed.occupied[:, -1].all()
+    with pytest.raises(ValueError, match="whole multiple"):
+        crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.07)
