@@ -24,6 +24,7 @@ class ControlConfig:
     tension_comfort: float = 60.0  # above this filtered leash tension the robot slows [N]
     tension_min_scale: float = 0.3  # the slow-down never scales the command below this [-]
     stats_window_s: float = 60.0  # tick-period statistics cover this much recent time [s]
+    start_hold_s: float = 0.2  # a (re)started control sends zeros this long before following [s]
 
     def __post_init__(self) -> None:
         positive = (
@@ -39,8 +40,8 @@ class ControlConfig:
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if self.max_future_s < 0.0 or self.limit_margin < 0.0:
-            raise ValueError("max_future_s and limit_margin must not be negative")
+        if self.max_future_s < 0.0 or self.limit_margin < 0.0 or self.start_hold_s < 0.0:
+            raise ValueError("max_future_s, limit_margin and start_hold_s must not be negative")
         if not 0.0 < self.tension_min_scale <= 1.0:
             raise ValueError(f"tension_min_scale must be in (0, 1], got {self.tension_min_scale}")
 

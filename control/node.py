@@ -5,6 +5,12 @@ Every tick publishes `interface` (the Mini Cheetah's `gamepad_lcmt`) and `veloci
 (the same command with what the plan asked, the plan id, the planned mode and the override),
 also when stopped, so the robot always hears a live command (a zero rather than silence).
 When the process stops it sends one last zero: the robot keeps the last gamepad values it got.
+
+Stopping is prompt: an e-stop is answered at once, from the message handler, and any doubt about
+the inputs gives a zero (control.safety), which the robot's filters turn into standstill within
+about 90 ms. Resuming is gentle: after any stop or stall the acceleration limiter starts again
+from the velocity the robot reports, never from a command held from before the gap. Every
+command is clipped to the model's input limits where it is sent, and clipping is counted.
 """
 
 from __future__ import annotations
@@ -33,10 +39,18 @@ from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
 
 #: Overrides that are normal operation, not a degraded stack.
-_NORMAL = {Override.NONE, Override.TENSION_HIGH, Override.NO_PLAN, Override.GOAL_REACHED}
+_NORMAL = {
+    Override.NONE,
+    Override.TENSION_HIGH,
+    Override.NO_PLAN,
+    Override.GOAL_REACHED,
+    Override.STARTING,
+}
 _MAX_DT_S = 0.1  # a tick after a longer stall still moves the command only this much time [s]
 _CLOCK_JUMP_S = 10.0  # a longer (or negative) gap is the clock being reset, not a tick [s]
 _LATENCY_WINDOW = 600  # plans kept for the arrival-to-command latency statistics
+_GAP_PERIODS = 3.0  # a tick this many periods after the last one follows a stall [-]
+_CLIP_TOLERANCE = 1e-9  # a command moved more than this by the final clip counts as clipped
 
 
 class ControlNode(Node):
@@ -60,7 +74,10 @@ class ControlNode(Node):
         self.periods = RollingWindow(round(cfg.stats_window_s * cfg.rate_hz))
         self.plan_latency = RollingWindow(_LATENCY_WINDOW)
         self._last_tick_utime: int | None = None
+        self._start_utime: int | None = None
         self._plan_used = True
+        self._resume_from_robot = True  # the next followed command starts from the robot's speed
+        self.commands_clipped = 0
         # Plans are checked for NaN here, so that they count as rejected plans.
         self.subscribe("local_plan", self.on_plan, allow_nonfinite=True)
         self.subscribe("hybrid_state", self.on_hybrid_state)
@@ -96,17 +113,28 @@ class ControlNode(Node):
 
     def on_estop(self, msg: estop_lcmt) -> None:
         self.estop.on_message(msg.engage, msg.release, msg.source)
+        if msg.engage:  # answered now, not at the next tick
+            self.verdict = Verdict(Override.ESTOP, "e-stop latched")
+            self._resume_from_robot = True
+            self._send(self.now_utime(), self.limiter.reset(), None, self.verdict)
+
+    def on_start(self) -> None:
+        self._start_utime = self.now_utime()
 
     # --- the 100 Hz tick -----------------------------------------------------------------
     def tick(self) -> None:
         now = self.now_utime()
-        dt = self._measure_period(now)
-        self.verdict = assess(
+        period = self._measure_period(now)
+        if period > _GAP_PERIODS * self.cfg.period_s:
+            self._resume_from_robot = True  # this process stalled: what it held is stale
+        dt = min(period, _MAX_DT_S)
+        robot_alive = self.health["state_estimator"].alive(now)
+        self.verdict = self._starting(now) or assess(
             now,
             plan=self.plan,
             rejection=self.rejection,
             state=self.hybrid,
-            robot_alive=self.health["state_estimator"].alive(now),
+            robot_alive=robot_alive,
             estop_latched=self.estop.latched,
             params=self.params,
             cfg=self.cfg,
@@ -115,9 +143,14 @@ class ControlNode(Node):
         action = self.verdict.action
         if action is Action.ZERO:
             command = self.limiter.reset()
+            self._resume_from_robot = True
         elif action is Action.STOP or sample is None:
             command = self.limiter.step(ZERO, dt)
+            self._resume_from_robot = True
         else:
+            if self._resume_from_robot:
+                self.limiter.command = self._measured_velocity() if robot_alive else ZERO
+                self._resume_from_robot = False
             u = sample.u
             if action is Action.SLOW:
                 u = U(*(self.verdict.scale * v for v in u))
@@ -127,6 +160,20 @@ class ControlNode(Node):
             self.plan_latency.add((now - self.plan.arrival_utime) * 1e-6)
         self._send(now, command, sample, self.verdict)
 
+    def _starting(self, now: int) -> Verdict | None:
+        """A zero during the first `start_hold_s`: a control process started (or restarted)
+        while the launcher holds the robot hears that hold before it follows any plan."""
+        if self._start_utime is not None and now - self._start_utime < self.cfg.start_hold_s * 1e6:
+            return Verdict(Override.STARTING, "starting: listening for an e-stop")
+        return None
+
+    def _measured_velocity(self) -> U:
+        """The body velocity the robot reports (where a resumed command starts from)."""
+        if self.robot is None:
+            return ZERO
+        v, w = self.robot.vBody, self.robot.omegaBody
+        return clamp_to_limits(U(float(v[0]), float(v[1]), float(w[2])), self.params)
+
     def _measure_period(self, now: int) -> float:
         """The time since the previous tick on this node's clock [s], recorded as the period."""
         last, self._last_tick_utime = self._last_tick_utime, now
@@ -135,9 +182,13 @@ class ControlNode(Node):
         period = (now - last) * 1e-6
         if 0.0 <= period <= _CLOCK_JUMP_S:  # e.g. --replay-clock locking onto a log's time
             self.periods.add(period)
-        return min(max(period, 0.0), _MAX_DT_S)
+        return max(period, 0.0)
 
     def _send(self, now: int, command: U, sample: PlanSample | None, verdict: Verdict) -> None:
+        bounded = clamp_to_limits(command, self.params)
+        if any(abs(a - b) > _CLIP_TOLERANCE for a, b in zip(bounded, command, strict=True)):
+            self.commands_clipped += 1
+            self.limiter.command = command = bounded
         self.publish("interface", to_gamepad(command))
         msg = velocity_command_lcmt()
         msg.utime = now
@@ -167,6 +218,7 @@ class ControlNode(Node):
             "override_code": int(self.verdict.override),
             "reason": self.verdict.reason,
             "command": [round(v, 4) for v in self.limiter.command],
+            "commands_clipped": self.commands_clipped,
             # what the robot reports doing, next to what it was told
             "robot_v_body": None if self.robot is None else [round(v, 4) for v in self.robot.vBody],
             "plan_id": plan.plan_id if plan is not None else -1,

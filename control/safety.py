@@ -4,12 +4,15 @@ Every tick, `assess` decides whether the plan may be followed, and if not why (a
 code and a human-readable reason, both published on `velocity_command` and in the status).
 Each override has one action:
 
-* ZERO: an immediate zero command: e-stop latched, no plan ever received, or the plan's
-  horizon has passed (the paper's rule: the robot stops at the end of a trajectory, which keeps
-  it safe when the planner is late);
-* STOP: a controlled stop, decelerating at the acceleration limits to zero, for any doubt about
-  the inputs (stale or invalid data, a dead robot state estimate, a rejected plan, a plan that
-  itself says stop). The last command is never repeated;
+* ZERO: an immediate zero command, which the robot's own command filters turn into a stop
+  within about 90 ms: e-stop latched, no plan ever received, the plan's horizon has passed (the
+  paper's rule: the robot stops at the end of a trajectory), and any doubt about the inputs
+  (a stale plan or state, an invalid state, a dead robot state estimate, a rejected plan with
+  no accepted one to follow). A guide whose data are stale must not keep walking for the
+  half-second a ramp at the acceleration limit would take;
+* STOP: a controlled stop, decelerating at the acceleration limits to zero, when the plan
+  itself says stop (safe stop, goal reached, no path): the planner chose it, nothing is wrong
+  with the inputs. The last command is never repeated;
 * SLOW: the plan is followed, scaled down, while the leash tension exceeds a comfort limit.
 
 `check_plan` rejects plans that are non-finite, inconsistent or out of bounds before they are
@@ -55,19 +58,19 @@ class Override(IntEnum):
     PLAN_STALE = 11
     TENSION_HIGH = 12
     SHUTDOWN = 13  # the last command of a stopping control process
+    STARTING = 14  # control's first moments: it listens for a held e-stop before moving
 
     @property
     def action(self) -> Action:
-        return _ACTIONS.get(self, Action.STOP)
+        return _ACTIONS.get(self, Action.ZERO)
 
 
 _ACTIONS = {
     Override.NONE: Action.FOLLOW,
-    Override.ESTOP: Action.ZERO,
-    Override.NO_PLAN: Action.ZERO,
-    Override.HORIZON_PASSED: Action.ZERO,
     Override.TENSION_HIGH: Action.SLOW,
-    Override.SHUTDOWN: Action.ZERO,
+    Override.PLAN_SAFE_STOP: Action.STOP,
+    Override.GOAL_REACHED: Action.STOP,
+    Override.NO_PATH: Action.STOP,
 }
 
 #: Plan statuses that mean "stop" (local_plan_lcmt.status).
@@ -187,16 +190,19 @@ def assess(
     """The first override that applies, in the order of `Override`, or `Override.NONE`.
 
     `rejection` is the reason the newest plan message was rejected, if no plan was accepted
-    since; `robot_alive` is the health of `state_estimator` (the robot's own state estimate)."""
+    since. A rejected message (corrupted, out of bounds) does not cancel the accepted plan: that
+    one is followed while it is fresh, so garbage on `local_plan` cannot make the robot crawl;
+    once it ages out the stop names the rejection. `robot_alive` is the health of
+    `state_estimator` (the robot's own state estimate)."""
     if estop_latched:
         return Verdict(Override.ESTOP, "e-stop latched")
-    if plan is None and rejection is None:
-        return Verdict(Override.NO_PLAN, "no plan received yet")
-    if plan is not None and plan.status == 0 and now_utime >= plan.end_utime:
-        return Verdict(Override.HORIZON_PASSED, f"plan {plan.plan_id}: horizon passed")
-    if rejection is not None:
+    if plan is None:
+        if rejection is None:
+            return Verdict(Override.NO_PLAN, "no plan received yet")
         return Verdict(Override.PLAN_REJECTED, str(rejection))
-    assert plan is not None
+    rejected = f"; newest {rejection}" if rejection is not None else ""
+    if plan.status == 0 and now_utime >= plan.end_utime:
+        return Verdict(Override.HORIZON_PASSED, f"plan {plan.plan_id}: horizon passed{rejected}")
     if plan.status in _STOP_STATUS:
         why = f": {plan.reason}" if plan.reason else ""
         return Verdict(_STOP_STATUS[plan.status], f"plan {plan.plan_id} status {plan.status}{why}")
@@ -211,7 +217,8 @@ def assess(
         return Verdict(Override.STATE_INVALID, "hybrid state not valid")
     plan_age = _age_s(now_utime, plan.utime)
     if plan_age > cfg.max_plan_age_s:
-        return Verdict(Override.PLAN_STALE, f"plan {plan.plan_id} age {plan_age:.3f} s")
+        override = Override.PLAN_STALE if rejection is None else Override.PLAN_REJECTED
+        return Verdict(override, f"plan {plan.plan_id} age {plan_age:.3f} s{rejected}")
     scale = tension_scale(state.tension, params, cfg)
     if scale < 1.0:
         return Verdict(Override.TENSION_HIGH, f"tension {state.tension:.0f} N, x{scale:.2f}", scale)

@@ -30,7 +30,7 @@ class RobotConfig:
     max_vx: float = 3.0  # controller clip |vx| [m/s]
     max_vy: float = 2.0  # |vy| [m/s]
     max_omega: float = 2.5  # |omega| [rad/s]
-    command_timeout: float = 0.2  # no valid `interface` for this long -> command zero [s]
+    command_timeout: float = 0.1  # no valid `interface` for this long -> command zero [s]
     # Leash drag: the taut leash pulls on the robot's back. The convex MPC rejects the force
     # only partly: the achieved velocity drops by F / drag_compliance along the leash, the
     # loaded legs slip (speed / (1 + F / slip_force) in every direction) and the yaw rate

@@ -148,6 +148,7 @@ class SimNode(Node):
             "sim_time_s": w.utime * 1e-6,
             "commands": w.commands_received,
             "command_timeouts": w.command_timeouts,
+            "commands_clipped": w.tracker.clipped,
             "robot_collisions": len(w.robot.collisions),
             "person_collisions": len(w.person_body.collisions),
             "tension_invalid": self.tension_invalid,

@@ -10,8 +10,10 @@ command reduced by the leash load (see `RobotConfig`) plus gait noise.
 
 Stale input: the real controller would keep walking with the last stick values; the sim, like a
 safe robot-side watchdog, sets the target to zero when no valid `interface` message has arrived
-for `command_timeout` (0.2 s), and the filters then decay the robot to a stop. A gamepad with NaN
-never reaches the sim (core.node drops and counts it), so it counts as a missing message.
+for `command_timeout` (0.1 s, ten missed 100 Hz commands), and the filters then decay the robot
+to a stop. A command beyond the clip limits is clipped, as the controller does, and counted.
+A gamepad with NaN never reaches the sim (core.node drops and counts it), so it counts as a
+missing message.
 """
 
 from __future__ import annotations
@@ -64,9 +66,12 @@ class VelocityTracker:
         self.target = (0.0, 0.0, 0.0)
         self.stage1 = [0.0, 0.0, 0.0]
         self.stage2 = [0.0, 0.0, 0.0]
+        self.clipped = 0  # commands with an axis beyond the controller's limits
 
     def set_command(self, cmd: Command) -> None:
         c = self.cfg
+        axes = ((cmd.vx, c.max_vx), (cmd.vy, c.max_vy), (cmd.omega, c.max_omega))
+        self.clipped += any(abs(v) > limit for v, limit in axes)
         self.target = (
             _deadband_clip(cmd.vx, c.deadband, c.max_vx),
             _deadband_clip(cmd.vy, c.deadband, c.max_vy),

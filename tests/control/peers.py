@@ -59,6 +59,7 @@ class Peers(Node):
         self.state_on = True
         self.state_valid = True
         self.tension = 20.0  # [N]
+        self.robot_vx = 0.0  # the forward speed the robot reports [m/s]
         self.plan_u: tuple[float, float, float] | None = None  # a constant plan, 3 s horizon
         self.plan_id = 0
         self.every(500.0, self.publish_robot)
@@ -67,7 +68,9 @@ class Peers(Node):
 
     def publish_robot(self) -> None:
         if self.robot_alive:
-            self.publish("state_estimator", state_estimator_lcmt())
+            msg = state_estimator_lcmt()
+            msg.vBody = [self.robot_vx, 0.0, 0.0]
+            self.publish("state_estimator", msg)
 
     def publish_state(self) -> None:
         if self.state_on:

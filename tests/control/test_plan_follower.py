@@ -49,7 +49,7 @@ def test_node_sends_the_plans_input_at_every_tick():
     """Through the node and the runtime: `plan_vx` equals the hold value at each 100 Hz tick,
     and with generous acceleration limits the command equals it too."""
     rig = Rig(ControlConfig(max_accel=100.0, max_yaw_accel=100.0))
-    rig.run(0.095)
+    rig.run(0.295)  # past control's start hold (ControlConfig.start_hold_s)
     now = rig.rt.now_utime()
     t = [0.1 * k for k in range(5)]
     vx = [0.1, 0.4, 0.2, 0.7, 0.7]

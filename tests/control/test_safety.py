@@ -29,6 +29,13 @@ def _is_zero(pad: gamepad_lcmt) -> bool:
     return list(pad.leftStickAnalog) == [0.0, 0.0] and list(pad.rightStickAnalog) == [0.0, 0.0]
 
 
+def _assert_zero_at_once(commands, override: Override) -> None:
+    """Doubt about the inputs: a zero from the first tick that sees it (the robot's filters then
+    stop it within about 90 ms, tests/sim), never a ramp that keeps walking on stale data."""
+    assert commands and all(c.override_code == override and not c.valid for c in commands)
+    assert all(c.vx == 0.0 and c.vy == 0.0 and c.omega == 0.0 for c in commands)
+
+
 def _assert_controlled_stop(commands, override: Override) -> None:
     """Decelerating by at most the limit each tick, never speeding up, reaching and holding 0."""
     assert all(c.override_code == override and not c.valid for c in commands)
@@ -45,7 +52,9 @@ def test_zero_command_at_100_hz_when_no_plan_ever_arrived():
     commands = rig.run(2.0)
     assert len(rig.gamepads) == len(commands) == 201  # t = 0, 0.01, ..., 2.0 s
     assert all(_is_zero(p) for p in rig.gamepads)
-    assert {c.override_code for c in commands} == {Override.NO_PLAN}
+    starting = [c for c in commands if c.utime < 200_000]  # ControlConfig.start_hold_s
+    assert len(starting) == 20 and {c.override_code for c in starting} == {Override.STARTING}
+    assert {c.override_code for c in commands[20:]} == {Override.NO_PLAN}
     assert {c.plan_id for c in commands} == {-1} and rig.last.reason == "no plan received yet"
     assert rig.control.state() == NodeState.RUNNING  # waiting for a plan is not a fault
 
@@ -65,13 +74,13 @@ def test_an_expired_plan_gives_zero_within_one_tick():
     assert _is_zero(rig.gamepads[-1])
 
 
-def test_a_stale_hybrid_state_brings_the_robot_to_a_controlled_stop():
+def test_a_stale_hybrid_state_gives_a_zero_at_once():
     rig = _cruising_rig()
     rig.peers.state_on = False  # perception goes silent; plans keep coming
     commands = rig.run(1.5)
     stopping = [c for c in commands if c.override_code != 0]
     assert len(commands) - len(stopping) <= 26  # stale after 0.25 s
-    _assert_controlled_stop(stopping, Override.STATE_STALE)
+    _assert_zero_at_once(stopping, Override.STATE_STALE)
     assert _is_zero(rig.gamepads[-1]) and "hybrid state age" in rig.last.reason
     assert rig.control.state() == NodeState.DEGRADED
     rig.peers.state_on = True  # perception is back: the robot resumes, within the limit
@@ -79,7 +88,7 @@ def test_a_stale_hybrid_state_brings_the_robot_to_a_controlled_stop():
     assert resumed[-1].override_code == 0 and 0.0 < resumed[-1].vx <= 100 * STEP
 
 
-def test_invalid_state_dead_robot_estimate_and_stale_plan_each_stop():
+def test_invalid_state_dead_robot_estimate_and_stale_plan_each_give_a_zero():
     for what, override in (
         ("state_valid", Override.STATE_INVALID),
         ("robot_alive", Override.ROBOT_STATE_LOST),
@@ -87,11 +96,37 @@ def test_invalid_state_dead_robot_estimate_and_stale_plan_each_stop():
         rig = _cruising_rig()
         setattr(rig.peers, what, False)
         stopping = [c for c in rig.run(1.5) if c.override_code != 0]
-        _assert_controlled_stop(stopping, override)
+        _assert_zero_at_once(stopping, override)
     rig = _cruising_rig()
     rig.peers.plan_u = None  # the planner goes silent: the last plan ages past 0.5 s
-    stopping = [c for c in rig.run(1.6) if c.override_code != 0]
-    _assert_controlled_stop(stopping, Override.PLAN_STALE)
+    commands = rig.run(1.6)
+    stopping = [c for c in commands if c.override_code != 0]
+    assert 49 <= len(commands) - len(stopping) <= 52
+    _assert_zero_at_once(stopping, Override.PLAN_STALE)
+
+
+def test_after_a_stop_the_command_restarts_from_the_robots_measured_speed():
+    """Not from the command held before the gap: after a stall the limiter starts again from
+    what the robot reports (here 0.3 m/s), so there is no lurch back to the old 0.8 m/s."""
+    rig = _cruising_rig()
+    rig.peers.state_on = False
+    rig.run(0.5)  # stopped on the stale state
+    rig.peers.robot_vx = 0.3
+    rig.peers.state_on = True
+    resumed = [c for c in rig.run(0.2) if c.override_code == 0]
+    assert resumed and abs(resumed[0].vx - 0.3) <= STEP
+    assert all(b - a <= STEP for a, b in pairwise(c.vx for c in resumed))
+
+
+def test_a_command_beyond_the_limits_is_clipped_where_it_is_sent_and_counted():
+    rig = _cruising_rig()
+    rig.peers.robot_vx = 1e6  # a resumed command would start from this report
+    rig.peers.state_on = False
+    rig.run(0.5)
+    rig.peers.state_on = True
+    resumed = [c for c in rig.run(0.2) if c.override_code == 0]
+    assert max(abs(c.vx) for c in resumed) <= rig.control.params.max_speed
+    assert max(abs(c.vx) for c in rig.commands) <= rig.control.params.max_speed
 
 
 def test_plan_statuses_that_mean_stop():
@@ -119,10 +154,9 @@ def test_nan_and_out_of_bounds_plans_are_rejected_and_counted():
     rig.peers.plan_u = None
     now = rig.rt.now_utime()
     rig.rt.inject("local_plan", _nan_plan_bytes(now))
-    stopping = rig.run(0.3)
-    assert all(c.override_code == Override.PLAN_REJECTED for c in stopping)
-    assert stopping[-1].vx < stopping[0].vx  # decelerating, not following the NaN plan
-    assert stopping[-1].plan_id != 50  # never became the current plan
+    following = rig.run(0.3)  # a corrupted message does not cancel the accepted plan ...
+    assert all(c.override_code == 0 and math.isclose(c.vx, 0.8, rel_tol=1e-6) for c in following)
+    assert following[-1].plan_id != 50  # ... and never becomes the current plan
     too_fast = make_plan(rig.rt.now_utime(), [0.0, 1.0, 2.0], [1.5, 1.5, 1.5], plan_id=51)
     backwards = make_plan(rig.rt.now_utime(), [0.0, 1.0, 0.5], [0.5, 0.5, 0.5], plan_id=52)
     rig.inject("local_plan", too_fast)

@@ -23,10 +23,9 @@ def cascade_step(n: int) -> float:
 def test_step_response_lag_is_two_cascaded_filters():
     # The person stands 0.3 m behind: the leash stays slack, no drag.
     w = make_world(WorldStart(5.0, 5.0, 0.0, 4.7, 5.0))
-    w.set_command(Command(1.0, 0.0, 0.0))
     seen = {}
     for n in range(1, 81):
-        w.step(0.002)
+        w.step(0.002, Command(1.0, 0.0, 0.0))  # held, as control's 100 Hz stream holds it
         seen[n] = w.robot_velocity[0]
     for n in (1, 5, 17, 40, 80):
         assert seen[n] == pytest.approx(cascade_step(n), abs=1e-9)
@@ -64,10 +63,11 @@ def test_turning_while_taut_is_slowed_more_than_walking():
 
 def test_stale_command_times_out_to_a_stop():
     w = make_world(WorldStart(5.0, 5.0, 0.0, 4.7, 5.0))
-    w.step(0.1, Command(0.5, 0.0, 0.0))  # one command, then silence
+    for _ in range(10):
+        w.step(0.01, Command(0.5, 0.0, 0.0))  # 100 Hz commands, then silence
     assert w.robot_velocity[0] > 0.4
     w.step(0.09)
-    assert w.robot_velocity[0] > 0.45  # within the 0.2 s timeout the robot keeps tracking
+    assert w.robot_velocity[0] > 0.45  # within the 0.1 s timeout the robot keeps tracking
     assert w.command_timeouts == 0
     w.step(0.3)
     assert w.command_timeouts == 1
