@@ -1,7 +1,16 @@
 """`make run-robot` / `python -m apps.launch`: run a guided mission with every process of the
 stack in its own OS process on LCM, supervised, logged by `lcm-logger`, with progress in the
-terminal; stop cleanly on arrival, timeout, collision, a crashed process or Ctrl-C; then write
-metrics and plots. The last line printed is the run folder.
+terminal; then write metrics and plots. The last line printed is the run folder.
+
+Supervision (apps.supervisor): a crashed or hung process is restarted with backoff and given
+what it needs (the map and the last pose as a prior from the scenario, the goal again); while
+anything is missing the robot is held by an e-stop, and the mission resumes once the stack has
+been healthy for `SETTLE_S`. A process that keeps failing, or the sim, ends the mission as
+`failed`. The mission also ends on arrival, timeout, collision or Ctrl-C; on every exit the
+robot is e-stopped first, control sends its last zero, and the logger stops last. Every fault,
+restart and resume is printed, sent in the launcher heartbeat and written to metrics.json.
+
+A stack is refused on an LCM URL another stack already uses (apps.bus_claim).
 
 With `--real-robot` the sim is not started: the robot publishes `state_estimator` and reads
 `interface`, and the sensor drivers publish the sensor channels (listed at start-up).
@@ -9,57 +18,110 @@ With `--real-robot` the sim is not started: the robot publishes `state_estimator
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import os
-import subprocess
+import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions, ProcessSpec
+import lcm
+import yaml
+
+from apps.bus_claim import claim_bus
+from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
+from apps.supervisor import Supervisor
 from core.cli import parser, run_main
+from core.config import load_yaml
 from core.lcm_tools import DEFAULT_LCM_URL
-from core.mission import MissionNode
+from core.mission import MissionNode, Outcome
 from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
 from lcmtypes.estop_lcmt import estop_lcmt
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from lcmtypes.process_status_lcmt import process_status_lcmt
 
-STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
-#: Each process is single-threaded by design; math libraries' worker threads (which busy-wait
-#: between calls) would otherwise compete for the few cores with the other processes.
-SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 DISPLAY_RATE_HZ = 1.0
+WATCH_RATE_HZ = 200.0  # exits are seen within 5 ms, so the hold reaches control at once
+HOLD_RATE_HZ = 10.0  # a held e-stop is repeated, so a restarted control latches it too
+SETTLE_S = 2.0  # the stack must be healthy this long after a fault before the mission resumes
+FINAL_ESTOP_WAIT_S = 0.3  # let control hear the last e-stop before it is stopped
 
 
 class LauncherNode(MissionNode):
-    """The mission monitor plus supervision of the child processes."""
+    """The mission monitor plus supervision of the child processes and the hold."""
 
-    def __init__(self, scenario: Scenario, children: dict[str, subprocess.Popen], **kw) -> None:
+    def __init__(self, scenario: Scenario, supervisor: Supervisor, claim: dict, **kw) -> None:
         super().__init__(scenario, **kw)
-        self.children = children
-        self.every(2.0, self.supervise)
+        self.supervisor = supervisor
+        self.claim = claim
+        self.hold_reason = ""  # non-empty while the robot is held for a fault
+        self._healthy_since: float | None = None
+        self.last_q: tuple[float, ...] | None = None  # perception's last estimate, a prior
+        self.every(WATCH_RATE_HZ, self.watch)
+        self.every(HOLD_RATE_HZ, self.repeat_hold)
         self.every(DISPLAY_RATE_HZ, self.display)
         self._tty = sys.stdout.isatty()
         self._last_line = 0.0
 
-    def supervise(self) -> None:
-        for name, proc in self.children.items():
-            code = proc.poll()
-            if code is not None and self.outcome is None:
-                self.outcome = "crashed"
-                self.outcome_reason = f"process {name} exited with code {code}"
+    def on_peer_status(self, msg: process_status_lcmt) -> None:
+        super().on_peer_status(msg)
+        self.supervisor.on_heartbeat(msg.name, msg.state)
 
+    def on_hybrid_state(self, msg: hybrid_state_lcmt) -> None:
+        super().on_hybrid_state(msg)
+        if msg.valid:
+            self.last_q = (msg.x, msg.y, msg.theta, msg.phi, msg.l)
+
+    # --- supervision -------------------------------------------------------------------------
+    def watch(self) -> None:
+        sup = self.supervisor
+        sup.check()
+        if sup.gave_up:
+            self.finish(Outcome.FAILED, sup.gave_up)
+            return
+        if not self.started or self.outcome is not None:
+            return
+        missing = sup.missing()
+        if missing:
+            self._healthy_since = None
+            reason = f"{', '.join(missing)} not running"
+            if reason != self.hold_reason:
+                self.hold_reason = reason
+                self.publish_estop(True, f"launcher: holding: {reason}")
+                sup.record("hold", ",".join(missing), f"robot held: {reason}")
+        elif self.hold_reason:
+            now = time.monotonic()
+            self._healthy_since = self._healthy_since or now
+            if now - self._healthy_since >= SETTLE_S:
+                sup.record("resumed", "launcher", f"healthy for {SETTLE_S:.0f} s after: "
+                           f"{self.hold_reason}")  # fmt: skip
+                self.hold_reason = ""
+                self.publish_estop(False, "launcher: resumed")
+
+    def repeat_hold(self) -> None:
+        if self.hold_reason:
+            self.publish_estop(True, f"launcher: holding: {self.hold_reason}")
+
+    def publish_estop(self, engage: bool, source: str) -> None:
+        msg = estop_lcmt()
+        msg.utime = self.now_utime()
+        msg.engage, msg.release = engage, not engage
+        msg.source = source
+        self.publish("estop", msg)
+
+    # --- what the user sees ------------------------------------------------------------------
     def display(self) -> None:
         if not self.started:
             line = f"waiting for {', '.join(sorted(self._waiting_for))} ..."
         else:
             line = self.progress_line()
+            if self.hold_reason:
+                line += f"  | HELD: {self.hold_reason}"
         if self._tty:
             print("\r" + line.ljust(100), end="", flush=True)
         elif time.monotonic() - self._last_line >= 5.0:
@@ -67,59 +129,50 @@ class LauncherNode(MissionNode):
             print(line, flush=True)
 
     def status_detail(self) -> dict:
-        alive = {n: p.poll() is None for n, p in self.children.items()}
-        return {**super().status_detail(), "processes_alive": alive}
-
-    def engage_estop(self, why: str) -> None:
-        msg = estop_lcmt()
-        msg.utime = self.now_utime()
-        msg.engage = True
-        msg.source = f"launcher: {why}"
-        self.publish("estop", msg)
+        return {
+            **super().status_detail(),
+            **self.claim,
+            "holding": self.hold_reason,
+            "processes": self.supervisor.summary(),
+            "faults": self.supervisor.events[-20:],
+        }
 
 
-def _realtime(priority: int):
-    """A pre-exec hook asking for SCHED_FIFO; without the privilege it keeps normal scheduling."""
-
-    def apply() -> None:
-        with contextlib.suppress(OSError):  # PermissionError included
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-
-    return apply if priority > 0 else None
+def _print_event(event: dict) -> None:
+    start = "\n" if sys.stdout.isatty() else ""  # off the progress line being redrawn
+    print(f"{start}[{event['t_s']:7.2f} s] {event['process']}: {event['kind']}: "
+          f"{event['detail']}", flush=True)  # fmt: skip
 
 
-def _start(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path) -> subprocess.Popen:
-    out = open(run_dir / f"{spec.name}.log", "wb")  # noqa: SIM115  (closed with the process)
-    return subprocess.Popen(
-        spec.argv(opts),
-        stdout=out,
-        stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
-        preexec_fn=_realtime(spec.realtime_priority),
-        env={**os.environ, **SINGLE_THREADED},
-    )
+def _prior_scenario(scenario: Scenario, q: tuple[float, ...] | None, path: Path) -> str:
+    """The scenario with the start moved to perception's last estimate `q` (the prior a
+    restarted perception localizes from); the scenario itself if there is none yet."""
+    if q is None:
+        return str(scenario.path.resolve())
+    raw = load_yaml(scenario.path)
+    x, y, theta, phi, l = (float(v) for v in q)
+    raw["map"] = str(scenario.map_path)
+    raw["start"] = {"x": x, "y": y, "theta": theta}
+    raw["person"] = {"phi": phi, "l": min(l, scenario.model.leash_length)}
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return str(path)
 
 
-def _stop(children: dict[str, subprocess.Popen]) -> None:
-    """Stop in reverse start order (control first, the logger last so nothing is lost)."""
-    specs = {s.name: s for s in PROCESSES}
-    try:
-        for name in reversed(list(children)):
-            proc = children[name]
-            time.sleep(specs[name].drain_s)
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(STOP_GRACE_S)
-                except subprocess.TimeoutExpired:
-                    print(f"\n{name} ignored SIGTERM; killing it", file=sys.stderr)
-                    proc.kill()
-                    proc.wait()
-    finally:  # whatever happened above, no child outlives the launcher
-        for proc in children.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+def merge_log_parts(log_path: Path) -> list[Path]:
+    """Append the parts a restarted logger wrote (run.partN.lcmlog) to the log, in order, so
+    the run has one complete log; returns the parts merged (kept next to it)."""
+    parts = sorted(log_path.parent.glob("run.part*.lcmlog"), key=lambda p: int(p.stem[8:]))
+    if not parts:
+        return []
+    merged = log_path.with_suffix(".merging")
+    out = lcm.EventLog(str(merged), "w", overwrite=True)
+    for path in [log_path, *parts]:
+        if path.exists():
+            for event in lcm.EventLog(str(path), "r"):
+                out.write_event(event.timestamp, event.channel, event.data)
+    out.close()
+    merged.replace(log_path)
+    return parts
 
 
 def main(argv: Sequence[str] | None) -> int:
@@ -138,6 +191,7 @@ def main(argv: Sequence[str] | None) -> int:
     if args.timeout is not None:
         scenario = dataclasses.replace(scenario, timeout_s=args.timeout)
     seed = scenario.seed if args.seed is None else args.seed
+    claim = claim_bus(args.lcm_url)
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     log_path = run_dir / LOG_NAME
     opts = LaunchOptions(
@@ -151,31 +205,53 @@ def main(argv: Sequence[str] | None) -> int:
     if args.real_robot:
         print(f"expecting from the robot and its drivers: {', '.join(ROBOT_CHANNELS)}; "
               "sending the robot gamepad_lcmt on 'interface' at 100 Hz")  # fmt: skip
-    children: dict[str, subprocess.Popen] = {}
     node: LauncherNode | None = None
+
+    def opts_for_restart(name: str, n: int) -> LaunchOptions:
+        if name == "logger":
+            return dataclasses.replace(opts, log_path=str(run_dir / f"run.part{n}.lcmlog"))
+        if name == "perception":
+            q = node.last_q if node is not None else None
+            prior = _prior_scenario(scenario, q, run_dir / f"prior-{name}-{n}.yaml")
+            return dataclasses.replace(opts, scenario=prior)
+        return opts
+
+    supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event)
     try:
         for spec in PROCESSES:
             if spec.should_run(opts):
-                children[spec.name] = _start(spec, opts, run_dir)
-        peers = tuple(n for n in children if n != "logger")
-        node = LauncherNode(scenario, children, ground_truth=not args.real_robot, peers=peers)
+                supervisor.start(spec, opts)
+        peers = tuple(n for n in supervisor.children if n != "logger")
+        node = LauncherNode(
+            scenario, supervisor, claim, ground_truth=not args.real_robot, peers=peers
+        )
         runtime = ProcessRuntime(node, lcm_url=args.lcm_url)
         runtime.run(until=lambda: node is not None and node.outcome is not None)
     finally:
+        # From here on nothing may interrupt the orderly stop: a second Ctrl-C only says so.
+        signal.signal(signal.SIGINT, lambda *_: print("\nstopping, please wait", flush=True))
         try:
             if node is not None:
-                node.engage_estop(node.outcome or "interrupted")
-                time.sleep(0.3)  # let control hear it before it is stopped
+                node.publish_estop(True, f"launcher: {node.outcome or 'interrupted'}")
+                time.sleep(FINAL_ESTOP_WAIT_S)
         finally:
-            _stop(children)
+            supervisor.stop_all()
     print()
-    outcome = node.outcome or "interrupted"
-    print(f"{outcome}: {node.outcome_reason or 'stopped by the user'}")
+    outcome = (node.outcome if node is not None else None) or "interrupted"
+    reason = (node.outcome_reason if node is not None else "") or "stopped by the user"
+    print(f"{outcome}: {reason}")
+    parts = merge_log_parts(log_path) if log_path.exists() else []
     if not log_path.exists():
         print(f"no log was recorded (see {run_dir}/logger.log)", file=sys.stderr)
         print(run_dir)
         return 1
-    run_info = {"outcome": outcome, "outcome_reason": node.outcome_reason, "runtime": "processes"}
+    run_info = {
+        "outcome": outcome,
+        "outcome_reason": reason,
+        "runtime": "processes",
+        "faults": supervisor.events,
+        "log_parts": [p.name for p in parts],
+    }
     grid = OccupancyGrid.load(scenario.map_path)
     metrics = write_report(log_path, run_dir, scenario.model, grid, run_info)
     for line in summary_lines(metrics):

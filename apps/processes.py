@@ -25,8 +25,10 @@ class ProcessSpec:
     name: str
     argv: Callable[[LaunchOptions], list[str]]
     should_run: Callable[[LaunchOptions], bool]
-    #: The launcher aborts the mission (and stops the robot) if this process dies.
-    critical: bool = True
+    #: A crashed or hung process is restarted (apps.supervisor); if not, the mission fails.
+    restartable: bool = True
+    #: It publishes `status_<name>` (its hang is a silent heartbeat); else the logger's file.
+    heartbeat: bool = True
     #: SCHED_FIFO priority where the OS allows it (0 = normal scheduling). Control's 100 Hz
     #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it.
     realtime_priority: int = 0
@@ -59,8 +61,9 @@ def _simulated(o: LaunchOptions) -> bool:
 
 #: Start order matters: the logger first (no message is lost), the sim before its readers.
 PROCESSES: tuple[ProcessSpec, ...] = (
-    ProcessSpec("logger", _logger, _always, drain_s=0.5),
-    ProcessSpec("sim", _node("apps.sim"), _simulated),
+    ProcessSpec("logger", _logger, _always, heartbeat=False, drain_s=0.5),
+    # The sim is the robot and the world: a restart would be a different world.
+    ProcessSpec("sim", _node("apps.sim"), _simulated, restartable=False),
     ProcessSpec("perception", _node("apps.perception"), _always),
     ProcessSpec("planning", _node("apps.planning"), _always),
     ProcessSpec("control", _node("apps.control"), _always, realtime_priority=20),

@@ -21,10 +21,17 @@ RUNS_DIR = Path("runs")
 
 
 def new_run_dir(scenario_name: str, seed: int, root: Path = RUNS_DIR) -> Path:
+    """A new folder, never one another run (started the same second) already made."""
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    path = root / f"{scenario_name}-seed{seed}-{stamp}"
-    path.mkdir(parents=True, exist_ok=False)
-    return path
+    root.mkdir(parents=True, exist_ok=True)
+    for n in range(1, 1000):
+        path = root / f"{scenario_name}-seed{seed}-{stamp}{'' if n == 1 else f'-{n}'}"
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(f"{root}: no free run folder name for {scenario_name}-seed{seed}")
 
 
 def write_report(

@@ -1,5 +1,10 @@
 """The mission monitor (the launcher's node): publishes the scenario's goal and decides when a
-guided mission is over — the person reached the goal, a collision, a timeout.
+guided mission is over — the person reached the goal, a collision, a timeout, or a fault the
+stack could not recover from (`failed`, decided by the launcher's supervision).
+
+The goal goes out once, with an id, when every peer has said hello; it is sent again only when
+it changes (a new id) or when planning says it has none (planning restarted, or the one message
+was lost). Peers' heartbeats are kept so the progress line names a degraded process and why.
 
 In simulation it judges by `sim_ground_truth` (evaluation only; the stack never reads it); on a
 real robot, where there is no ground truth, by perception's `human_state`.
@@ -7,11 +12,12 @@ real robot, where there is no ground truth, by perception's `human_state`.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
-from core.node import Node
-from core.scenario import Scenario
+from core.node import Node, NodeState
+from core.scenario import Goal, Scenario
 from core.services import status_channel
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
@@ -22,12 +28,15 @@ from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 
 GOAL_ID = 1
 MONITOR_RATE_HZ = 10.0
+GOAL_RESEND_MIN_S = 1.0  # planning saying "no goal" gets the goal again at most this often [s]
+NO_GOAL_REASON = "no goal"  # planning's safe-stop reason while it has no goal
 
 
 class Outcome:
     SUCCESS = "success"
     TIMEOUT = "timeout"
     COLLISION = "collision"
+    FAILED = "failed"  # a fault the stack could not recover from; the reason names it
 
 
 @dataclass
@@ -58,7 +67,11 @@ class MissionNode(Node):
         self._start_utime: int | None = None
         self._plan_times: list[int] = []
         self._person: tuple[float, float] | None = None
-        self.every(1.0, self.publish_goal)
+        self.goal = scenario.goal
+        self.goal_id = GOAL_ID
+        self.goals_sent = 0
+        self._goal_sent_utime: int | None = None
+        self.peer_status: dict[str, process_status_lcmt] = {}
         self.every(MONITOR_RATE_HZ, self.monitor, name="monitor")
         self.subscribe("hybrid_state", self.on_hybrid_state)
         self.subscribe("local_plan", self.on_local_plan)
@@ -75,14 +88,22 @@ class MissionNode(Node):
 
     def on_peer_status(self, msg: process_status_lcmt) -> None:
         self._waiting_for.discard(msg.name)
+        self.peer_status[msg.name] = msg
+
+    def change_goal(self, goal: Goal) -> None:
+        """A new destination mid-mission: a new id, sent at once; arrival is judged on it."""
+        self.goal, self.goal_id = goal, self.goal_id + 1
+        self.publish_goal()
 
     def publish_goal(self) -> None:
         if not self.started:
             return
-        g = self.scenario.goal
+        g = self.goal
+        self.goals_sent += 1
+        self._goal_sent_utime = self.now_utime()
         msg = guide_goal_lcmt()
         msg.utime = self.now_utime()
-        msg.goal_id = GOAL_ID
+        msg.goal_id = self.goal_id
         msg.x, msg.y, msg.theta, msg.tolerance = g.x, g.y, g.theta, g.tolerance
         msg.valid = True
         self.publish("guide_goal", msg)
@@ -91,7 +112,7 @@ class MissionNode(Node):
         self._person = (gt.person_x, gt.person_y)
         if gt.robot_collisions or gt.person_collisions:
             who = "robot" if gt.last_collision_who == 0 else "person"
-            self._finish(
+            self.finish(
                 Outcome.COLLISION,
                 f"{who} touched a wall at ({gt.last_collision_x:.2f}, {gt.last_collision_y:.2f})",
             )
@@ -110,6 +131,10 @@ class MissionNode(Node):
         self.progress.plan_status = {0: "ok", 1: "safe-stop", 2: "goal", 3: "no-path"}.get(
             msg.status, str(msg.status)
         )
+        if msg.status == 1 and msg.reason == NO_GOAL_REASON and self._start_utime is not None:
+            last = self._goal_sent_utime
+            if last is None or self.now_utime() - last >= GOAL_RESEND_MIN_S * 1e6:
+                self.publish_goal()  # planning restarted, or the goal message was lost
 
     def monitor(self) -> None:
         if not self.started:
@@ -123,23 +148,50 @@ class MissionNode(Node):
         recent = [t for t in self._plan_times if now - t <= 2_000_000]
         p.plans_per_s = len(recent) / 2.0
         if self._person is not None:
-            g = self.scenario.goal
+            g = self.goal
             p.person_to_goal_m = math.hypot(self._person[0] - g.x, self._person[1] - g.y)
             if p.person_to_goal_m <= g.tolerance:
-                self._finish(Outcome.SUCCESS, f"person reached the goal in {p.elapsed_s:.1f} s")
+                self.finish(Outcome.SUCCESS, f"person reached the goal in {p.elapsed_s:.1f} s")
         if p.elapsed_s >= self.scenario.timeout_s:
-            self._finish(Outcome.TIMEOUT, f"no arrival within {self.scenario.timeout_s:.0f} s")
+            self.finish(Outcome.TIMEOUT, f"no arrival within {self.scenario.timeout_s:.0f} s")
 
-    def _finish(self, outcome: str, reason: str) -> None:
+    def finish(self, outcome: str, reason: str) -> None:
         if self.outcome is None:
             self.outcome, self.outcome_reason = outcome, reason
 
     def status_detail(self) -> dict:
-        return {"outcome": self.outcome, "reason": self.outcome_reason, **vars(self.progress)}
+        return {
+            "outcome": self.outcome,
+            "reason": self.outcome_reason,
+            "goal_id": self.goal_id,
+            "goals_sent": self.goals_sent,
+            **vars(self.progress),
+        }
+
+    def peer_problems(self) -> list[str]:
+        """One short phrase per degraded or failing peer, from its last heartbeat."""
+        out = []
+        for name, msg in sorted(self.peer_status.items()):
+            if msg.state in (NodeState.DEGRADED, NodeState.ERROR):
+                out.append(f"{name} {NodeState.NAMES[msg.state]}: {_why(msg)}")
+        return out
 
     def progress_line(self) -> str:
         p = self.progress
-        return (
+        line = (
             f"t={p.elapsed_s:6.1f}s  person->goal={p.person_to_goal_m:5.2f}m  leash={p.mode:5s}  "
             f"F={p.tension_n:5.1f}N  plans={p.plans_per_s:4.1f}/s  plan={p.plan_status}"
         )
+        problems = self.peer_problems()
+        return line + ("  | " + "; ".join(problems) if problems else "")
+
+
+def _why(msg: process_status_lcmt) -> str:
+    """The reason a heartbeat gives: its detail's reason (control's override), else the last
+    error."""
+    try:
+        detail = json.loads(msg.detail)
+        reason = detail.get("reason") or detail.get("last_reason") or ""
+    except (ValueError, AttributeError):
+        reason = ""
+    return str(reason or msg.last_error or "no reason given")[:120]
