@@ -72,6 +72,7 @@ class MissionNode(Node):
         self.goals_sent = 0
         self._goal_sent_utime: int | None = None
         self.peer_status: dict[str, process_status_lcmt] = {}
+        self._new_bad: dict[str, int] = {}  # malformed messages a peer dropped since its last
         self.every(MONITOR_RATE_HZ, self.monitor, name="monitor")
         self.subscribe("hybrid_state", self.on_hybrid_state)
         self.subscribe("local_plan", self.on_local_plan)
@@ -86,9 +87,17 @@ class MissionNode(Node):
     def started(self) -> bool:
         return not self._waiting_for
 
+    @property
+    def start_utime(self) -> int | None:
+        """When the mission started (the goal first went out), on the runtime's clock."""
+        return self._start_utime
+
     def on_peer_status(self, msg: process_status_lcmt) -> None:
         self._waiting_for.discard(msg.name)
+        old = self.peer_status.get(msg.name)
         self.peer_status[msg.name] = msg
+        bad = msg.decode_errors + msg.nonfinite_drops
+        self._new_bad[msg.name] = bad - (old.decode_errors + old.nonfinite_drops if old else 0)
 
     def change_goal(self, goal: Goal) -> None:
         """A new destination mid-mission: a new id, sent at once; arrival is judged on it."""
@@ -174,6 +183,8 @@ class MissionNode(Node):
         for name, msg in sorted(self.peer_status.items()):
             if msg.state in (NodeState.DEGRADED, NodeState.ERROR):
                 out.append(f"{name} {NodeState.NAMES[msg.state]}: {_why(msg)}")
+            if self._new_bad.get(name, 0) > 0:
+                out.append(f"{name} dropped {self._new_bad[name]} bad messages ({msg.last_error})")
         return out
 
     def progress_line(self) -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from core.node import Node
+from core.node import Node, NodeState
 from core.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
@@ -142,9 +142,14 @@ class SimNode(Node):
         self.publish("sim_ground_truth", msg)
 
     # --- health ------------------------------------------------------------------------------
+    def state(self) -> int:
+        return NodeState.DEGRADED if self.world.command_lost else NodeState.RUNNING
+
     def status_detail(self) -> dict:
         w = self.world
+        lost = "interface silent: the robot's watchdog stops it" if w.command_lost else ""
         return {
+            "reason": lost,
             "sim_time_s": w.utime * 1e-6,
             "commands": w.commands_received,
             "command_timeouts": w.command_timeouts,

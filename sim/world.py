@@ -114,6 +114,11 @@ class World:
         self.commands_received += 1
         self._timed_out = False
 
+    @property
+    def command_lost(self) -> bool:
+        """Commands were coming and stopped: the watchdog has set the target to zero."""
+        return self._timed_out and self.commands_received > 0
+
     # --- dynamics ------------------------------------------------------------------------
     def step(self, dt: float, command: Command | None = None) -> None:
         """Advance by dt (whole 2 ms ticks), optionally applying a new command first."""
