@@ -1,0 +1,58 @@
+"""Faults on the real multi-process stack (bench.fault_processes), judged from the ground truth
+the sim publishes: a killed planning or perception process stops the robot within 100 ms, is
+restarted, and the mission completes; a hung control lets the robot's watchdog stop it; a
+second stack is refused; a Ctrl-C while stopping still leaves a complete log."""
+
+from __future__ import annotations
+
+import pytest
+
+from bench.fault_processes import run_process_fault
+from bench.faults import FAULTS_BY_NAME, SCENARIO
+from sim.config import RobotConfig
+from tests.conftest import private_lcm_url
+
+pytestmark = pytest.mark.slow
+
+STOP_S = 0.1
+
+
+def _run(name: str, tmp_path) -> dict:
+    row = run_process_fault(FAULTS_BY_NAME[name], SCENARIO, private_lcm_url(8), tmp_path)
+    assert row["processes_ended"] == "yes", row
+    assert row["metrics_written"] and row["log_complete"], row
+    assert row.get("collisions", 0) == 0 and row["min_person_clearance_after_m"] > 0.0, row
+    return row
+
+
+@pytest.mark.parametrize("process", ["planning", "perception"])
+def test_a_killed_process_stops_the_robot_is_restarted_and_the_mission_completes(
+    process, tmp_path
+):
+    row = _run(f"{process}_killed", tmp_path)
+    assert row["speed_at_fault_mps"] > 0.2, row  # it was walking
+    assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= STOP_S, row
+    for kind in ("crashed", "restarted", "hold"):
+        assert f"{process}: {kind}" in row["faults_recorded"], row
+    assert "launcher: resumed" in row["faults_recorded"], row
+    assert any(f"{process}: crashed" in s for s in row["status_seen"]), row["status_seen"]
+    assert row["outcome"] == "success", row
+
+
+def test_a_hung_control_lets_the_robots_watchdog_stop_it(tmp_path):
+    row = _run("control_hung_1s", tmp_path)
+    assert row["speed_at_fault_mps"] > 0.2, row
+    limit = RobotConfig().command_timeout + STOP_S
+    assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= limit, row
+
+
+def test_a_second_stack_on_the_same_url_is_refused_and_the_first_completes(tmp_path):
+    row = _run("two_stacks_one_url", tmp_path)
+    assert row["second_stack_exit"] == 2, row
+    assert row["outcome"] == "success", row
+
+
+def test_ctrl_c_twice_while_stopping_still_ends_every_process_with_a_complete_log(tmp_path):
+    row = _run("ctrl_c_during_shutdown", tmp_path)
+    assert row["outcome"] == "interrupted", row
+    assert row["last_command_heard"] == (0.0, 0.0, 0.0), row

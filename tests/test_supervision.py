@@ -1,0 +1,211 @@
+"""The launcher's supervision pieces on real processes and real LCM, without a whole stack:
+restart with backoff and its limit, hang detection, children dying with their parent, one
+stack per LCM URL, run folders, log parts, and the goal sent once."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import lcm
+import pytest
+
+from apps.bus_claim import BusInUse, claim_bus
+from apps.launch import merge_log_parts
+from apps.processes import LaunchOptions, ProcessSpec
+from apps.report import new_run_dir
+from apps.supervisor import RestartPolicy, Supervisor
+from core.mission import MissionNode
+from core.node import Node
+from core.runtime_lockstep import LockstepRuntime
+from core.scenario import Scenario
+from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
+from lcmtypes.process_status_lcmt import process_status_lcmt
+from tests.conftest import ROOT, SCENARIOS, private_lcm_url
+
+SLEEPER = ProcessSpec(
+    "planning", lambda o: [sys.executable, "-c", "import time; time.sleep(60)"], lambda o: True
+)
+OPTS = LaunchOptions("s.yaml", 0, "udpm://239.255.76.67:1?ttl=0", "run.lcmlog")
+
+
+def _supervisor(tmp_path: Path, **policy) -> Supervisor:
+    events: list[dict] = []
+    sup = Supervisor(tmp_path, lambda name, n: OPTS, RestartPolicy(**policy), events.append)
+    return sup
+
+
+def _kinds(sup: Supervisor) -> list[str]:
+    return [e["kind"] for e in sup.events]
+
+
+def _wait_restart(sup: Supervisor, timeout: float = 5.0) -> None:
+    end = time.monotonic() + timeout
+    while "restarted" not in _kinds(sup)[-1:] and time.monotonic() < end:
+        sup.check()
+        time.sleep(0.01)
+
+
+def test_a_crashed_process_is_restarted_with_backoff_until_the_limit(tmp_path):
+    sup = _supervisor(tmp_path, max_restarts=2, backoff_s=0.1)
+    sup.start(SLEEPER, OPTS)
+    try:
+        pids = [sup.children["planning"].proc.pid]
+        for n in range(2):
+            sup.children["planning"].proc.kill()
+            sup.children["planning"].proc.wait()
+            t0 = time.monotonic()
+            sup.check()
+            assert _kinds(sup)[-2:] == ["crashed", "restarting"]
+            assert "planning" in sup.missing()
+            _wait_restart(sup)
+            assert time.monotonic() - t0 >= 0.1 * 2**n  # the backoff doubles
+            pids.append(sup.children["planning"].proc.pid)
+        assert len(set(pids)) == 3 and not sup.gave_up
+        sup.children["planning"].proc.kill()
+        sup.children["planning"].proc.wait()
+        sup.check()
+        assert "failed 3 times, giving up" in sup.gave_up and "exited with code -9" in sup.gave_up
+    finally:
+        sup.stop_all()
+
+
+def test_a_process_that_is_not_restartable_gives_up_at_once(tmp_path):
+    sup = _supervisor(tmp_path)
+    spec = ProcessSpec("sim", SLEEPER.argv, SLEEPER.should_run, restartable=False)
+    sup.start(spec, OPTS)
+    sup.children["sim"].proc.kill()
+    sup.children["sim"].proc.wait()
+    sup.check()
+    assert sup.gave_up.startswith("sim exited with code -9; sim is not restarted")
+    sup.stop_all()
+
+
+def test_a_silent_heartbeat_is_a_hang_the_process_is_killed_and_restarted(tmp_path):
+    sup = _supervisor(tmp_path, hang_s=0.3, backoff_s=0.05)
+    sup.start(SLEEPER, OPTS)
+    try:
+        old = sup.children["planning"].proc
+        sup.on_heartbeat("planning", 1)
+        assert sup.missing() == []
+        old.send_signal(signal.SIGSTOP)  # hung: alive, but silent
+        time.sleep(0.4)
+        sup.check()
+        assert old.poll() is not None  # killed, although stopped
+        assert sup.events[0]["kind"] == "hung" and "heartbeat silent" in sup.events[0]["detail"]
+        _wait_restart(sup)
+        assert sup.children["planning"].proc.pid != old.pid
+        assert sup.missing() == ["planning"]  # not heard from since the restart
+    finally:
+        sup.stop_all()
+
+
+def test_children_die_with_the_launcher(tmp_path):
+    """A launcher killed with SIGKILL cannot stop its children; the parent-death signal does."""
+    script = (
+        "import sys, time\n"
+        "from apps.processes import LaunchOptions\n"
+        "from apps.supervisor import Supervisor\n"
+        "from tests.test_supervision import SLEEPER, OPTS\n"
+        f"s = Supervisor(__import__('pathlib').Path({str(tmp_path)!r}), lambda n, k: OPTS)\n"
+        "s.start(SLEEPER, OPTS)\n"
+        "print(s.children['planning'].proc.pid, flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE)
+    child_pid = int(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+    end = time.monotonic() + 5.0
+    while Path(f"/proc/{child_pid}").exists() and time.monotonic() < end:
+        state = Path(f"/proc/{child_pid}/stat").read_text().split()[2]
+        if state == "Z":  # dead, waiting for init to reap it
+            break
+        time.sleep(0.05)
+    alive = Path(f"/proc/{child_pid}").exists()
+    assert not alive or Path(f"/proc/{child_pid}/stat").read_text().split()[2] == "Z"
+
+
+def _heartbeats(url: str, name: str, stop: threading.Event) -> None:
+    lc = lcm.LCM(url)
+    msg = process_status_lcmt()
+    msg.name, msg.detail = name, "{}"
+    while not stop.is_set():
+        lc.publish(f"status_{name}", msg.encode())
+        time.sleep(0.2)
+
+
+def test_a_second_stack_on_a_url_in_use_is_refused():
+    url = private_lcm_url(5)
+    stop = threading.Event()
+    running = threading.Thread(target=_heartbeats, args=(url, "sim", stop), daemon=True)
+    running.start()
+    try:
+        with pytest.raises(BusInUse, match=r"in use by another stack \(heard status_sim"):
+            claim_bus(url, claim_s=0.8)
+    finally:
+        stop.set()
+        running.join()
+    assert claim_bus(url, claim_s=0.5)["pid"]  # free again
+
+
+def test_of_two_launchers_claiming_one_url_at_once_exactly_one_starts():
+    url = private_lcm_url(6)
+    code = f"from apps.bus_claim import claim_bus; claim_bus({url!r}, claim_s=1.5)"
+    claims = [
+        subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
+    outcomes = sorted((p.wait(30), p.stderr.read()) for p in claims)
+    assert [c for c, _ in outcomes] == [0, 1]
+    assert "BusInUse" in outcomes[1][1] and "from pid" in outcomes[1][1]
+
+
+def test_run_folders_started_in_the_same_second_never_collide(tmp_path):
+    a, b = new_run_dir("x", 0, tmp_path), new_run_dir("x", 0, tmp_path)
+    assert a != b and a.is_dir() and b.is_dir()
+
+
+def test_a_restarted_loggers_parts_are_merged_into_one_log(tmp_path):
+    first, part = tmp_path / "run.lcmlog", tmp_path / "run.part1.lcmlog"
+    for path, channels in ((first, ["a", "b"]), (part, ["c"])):
+        log = lcm.EventLog(str(path), "w")
+        for i, ch in enumerate(channels):
+            log.write_event(i, ch, b"x")
+        log.close()
+    assert merge_log_parts(first) == [part]
+    assert [e.channel for e in lcm.EventLog(str(first), "r")] == ["a", "b", "c"]
+
+
+class _Planner(Node):
+    """A planning stand-in: says hello, and can say it has no goal."""
+
+    def __init__(self) -> None:
+        super().__init__("planning")
+        self.goals: list[guide_goal_lcmt] = []
+        self.subscribe("guide_goal", self.goals.append)
+
+
+def test_the_goal_is_sent_once_and_again_only_when_planning_has_none():
+    from tests.control.peers import make_plan
+
+    mission = MissionNode(Scenario.load(SCENARIOS / "open_room"), peers=("planning",))
+    planner = _Planner()
+    rt = LockstepRuntime([planner, mission])
+    rt.run_for(10.0)
+    assert len(planner.goals) == 1 and planner.goals[0].goal_id == 1
+    no_goal = make_plan(rt.now_utime(), [0.0], [0.0], status=1)
+    no_goal.reason = "no goal"  # what a restarted planning says
+    rt.inject("local_plan", no_goal.encode())
+    rt.run_for(0.5)
+    assert len(planner.goals) == 2 and planner.goals[1].goal_id == 1
+    rt.inject("local_plan", no_goal.encode())  # at most once a second
+    assert len(planner.goals) == 2
+    goal = mission.goal
+    mission.change_goal(type(goal)(x=goal.x - 1.0, y=goal.y, theta=goal.theta))
+    rt.run_for(0.1)
+    assert len(planner.goals) == 3 and planner.goals[2].goal_id == 2
