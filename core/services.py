@@ -61,7 +61,7 @@ _SERVICES = [
     Service("hybrid_state", hybrid_state_lcmt, 50.0, publisher="perception"),
     Service("map", occupancy_grid_lcmt, 0.5, publisher="perception"),
     # Planning.
-    Service("guide_goal", guide_goal_lcmt, 1.0, publisher="launcher"),
+    Service("guide_goal", guide_goal_lcmt, 0.0, publisher="launcher"),  # once, and on change
     Service("global_path", global_path_lcmt, 1.0, publisher="planning"),
     Service("local_plan", local_plan_lcmt, 10.0, publisher="planning"),
     # Control.

@@ -26,9 +26,7 @@ def _run(name: str, tmp_path) -> dict:
 
 
 @pytest.mark.parametrize("process", ["planning", "perception"])
-def test_a_killed_process_stops_the_robot_is_restarted_and_the_mission_completes(
-    process, tmp_path
-):
+def test_a_killed_process_stops_the_robot_is_restarted_and_the_mission_completes(process, tmp_path):
     row = _run(f"{process}_killed", tmp_path)
     assert row["speed_at_fault_mps"] > 0.2, row  # it was walking
     assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= STOP_S, row
