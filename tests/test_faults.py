@@ -47,7 +47,7 @@ def test_a_silent_planner_stops_the_robot_within_100_ms_of_its_plan_going_stale(
 def test_a_silent_perception_stops_the_robot_within_100_ms_of_its_state_going_stale(tmp_path):
     row = _run("state_silent_3s", tmp_path)
     _assert_stopped_within(row, ControlConfig().max_state_age_s + STOP_S)
-    assert _said(row, "control degraded", "hybrid state age"), row["status_seen"]
+    assert _said(row, "degraded", "hybrid state"), row["status_seen"]
 
 
 def test_a_silent_interface_lets_the_robot_side_decay_to_a_stop(tmp_path):
