@@ -48,6 +48,8 @@ from lcmtypes.process_status_lcmt import process_status_lcmt
 DISPLAY_RATE_HZ = 1.0
 WATCH_RATE_HZ = 200.0  # exits are seen within 5 ms, so the hold reaches control at once
 HOLD_RATE_HZ = 10.0  # a held e-stop is repeated, so a restarted control latches it too
+RELEASE_REPEATS = 5  # the release is repeated (at HOLD_RATE_HZ) so one lost datagram cannot
+#                     leave the robot held forever
 SETTLE_S = 2.0  # the stack must be healthy this long after a fault before the mission resumes
 FINAL_ESTOP_WAIT_S = 0.3  # let control hear the last e-stop before it is stopped
 
@@ -60,6 +62,7 @@ class LauncherNode(MissionNode):
         self.supervisor = supervisor
         self.claim = claim
         self.hold_reason = ""  # non-empty while the robot is held for a fault
+        self._releases_left = 0
         self._healthy_since: float | None = None
         self.last_q: tuple[float, ...] | None = None  # perception's last estimate, a prior
         self.every(WATCH_RATE_HZ, self.watch)
@@ -91,7 +94,7 @@ class LauncherNode(MissionNode):
             self._healthy_since = None
             reason = f"{', '.join(missing)} not running"
             if reason != self.hold_reason:
-                self.hold_reason = reason
+                self.hold_reason, self._releases_left = reason, 0
                 self.publish_estop(True, f"launcher: holding: {reason}")
                 sup.record("hold", ",".join(missing), f"robot held: {reason}")
         elif self.hold_reason:
@@ -101,11 +104,14 @@ class LauncherNode(MissionNode):
                 sup.record("resumed", "launcher", f"healthy for {SETTLE_S:.0f} s after: "
                            f"{self.hold_reason}")  # fmt: skip
                 self.hold_reason = ""
-                self.publish_estop(False, "launcher: resumed")
+                self._releases_left = RELEASE_REPEATS
 
     def repeat_hold(self) -> None:
         if self.hold_reason:
             self.publish_estop(True, f"launcher: holding: {self.hold_reason}")
+        elif self._releases_left > 0:
+            self._releases_left -= 1
+            self.publish_estop(False, "launcher: resumed")
 
     def publish_estop(self, engage: bool, source: str) -> None:
         msg = estop_lcmt()
