@@ -1,9 +1,14 @@
 """The mission monitor (the launcher's node): publishes the scenario's goal and decides when a
-guided mission is over — the person reached the goal, a collision, a timeout, or the goal is
+guided mission is over — the person reached the goal, a collision, a timeout, the goal is
 unreachable (planning says so with `local_plan_lcmt.UNREACHABLE`: a goal inside a wall, off
-the map or behind no passage wide enough; transient planning failures are retried, not final).
+the map or behind no passage wide enough; transient planning failures are retried, not final),
+or a fault the stack could not recover from (`failed`, decided by the launcher's supervision).
 It also collects what planning reports in its heartbeat (a relaxed goal, recoveries) as
 events for the terminal.
+
+The goal goes out once, with an id, when every peer has said hello; it is sent again only when
+it changes (a new id) or when planning says it has none (planning restarted, or the one message
+was lost). Peers' heartbeats are kept so the progress line names a degraded process and why.
 
 In simulation it judges by `sim_ground_truth` (evaluation only; the stack never reads it); on a
 real robot, where there is no ground truth, by perception's `human_state`.
@@ -15,7 +20,7 @@ import json
 import math
 from dataclasses import dataclass
 
-from core.node import Node
+from core.node import Node, NodeState
 from core.scenario import Goal, Scenario
 from core.services import status_channel
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
@@ -27,6 +32,8 @@ from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 
 GOAL_ID = 1
 MONITOR_RATE_HZ = 10.0
+GOAL_RESEND_MIN_S = 1.0  # planning saying "no goal" gets the goal again at most this often [s]
+NO_GOAL_REASON = "no goal"  # planning's safe-stop reason while it has no goal
 
 
 class Outcome:
@@ -34,6 +41,7 @@ class Outcome:
     TIMEOUT = "timeout"
     COLLISION = "collision"
     UNREACHABLE = "unreachable"
+    FAILED = "failed"  # a fault the stack could not recover from; the reason names it
 
 
 PLAN_STATUS_NAMES = {
@@ -88,7 +96,12 @@ class MissionNode(Node):
         self._events_taken = 0
         self._planning_note = ""
         self._recoveries_seen = 0
-        self.every(1.0, self.publish_goal)
+        self.goal = scenario.goal
+        self.goal_id = GOAL_ID
+        self.goals_sent = 0
+        self._goal_sent_utime: int | None = None
+        self.peer_status: dict[str, process_status_lcmt] = {}
+        self._new_bad: dict[str, int] = {}  # malformed messages a peer dropped since its last
         self.every(MONITOR_RATE_HZ, self.monitor, name="monitor")
         self.subscribe("hybrid_state", self.on_hybrid_state)
         self.subscribe("local_plan", self.on_local_plan)
@@ -103,10 +116,24 @@ class MissionNode(Node):
     def started(self) -> bool:
         return not self._waiting_for
 
+    @property
+    def start_utime(self) -> int | None:
+        """When the mission started (the goal first went out), on the runtime's clock."""
+        return self._start_utime
+
     def on_peer_status(self, msg: process_status_lcmt) -> None:
         self._waiting_for.discard(msg.name)
+        old = self.peer_status.get(msg.name)
+        self.peer_status[msg.name] = msg
+        bad = msg.decode_errors + msg.nonfinite_drops
+        self._new_bad[msg.name] = bad - (old.decode_errors + old.nonfinite_drops if old else 0)
         if msg.name == "planning":
             self._planning_events(msg.detail)
+
+    def change_goal(self, goal: Goal) -> None:
+        """A new destination mid-mission: a new id, sent at once; arrival is judged on it."""
+        self.goal, self.goal_id = goal, self.goal_id + 1
+        self.publish_goal()
 
     def _planning_events(self, detail_json: str) -> None:
         """A new goal note (what the planner relaxed) and each new recovery become events."""
@@ -135,13 +162,16 @@ class MissionNode(Node):
     def publish_goal(self) -> None:
         if not self.started:
             return
-        self.publish("guide_goal", goal_message(self.scenario.goal, GOAL_ID, self.now_utime()))
+        g = self.goal
+        self.goals_sent += 1
+        self._goal_sent_utime = self.now_utime()
+        self.publish("guide_goal", goal_message(g, self.goal_id, self.now_utime()))
 
     def on_ground_truth(self, gt: sim_ground_truth_lcmt) -> None:
         self._person = (gt.person_x, gt.person_y)
         if gt.robot_collisions or gt.person_collisions:
             who = "robot" if gt.last_collision_who == 0 else "person"
-            self._finish(
+            self.finish(
                 Outcome.COLLISION,
                 f"{who} touched a wall at ({gt.last_collision_x:.2f}, {gt.last_collision_y:.2f})",
             )
@@ -159,7 +189,15 @@ class MissionNode(Node):
         del self._plan_times[:-20]
         self.progress.plan_status = PLAN_STATUS_NAMES.get(msg.status, str(msg.status))
         if msg.status == local_plan_lcmt.UNREACHABLE and self.started:
-            self._finish(Outcome.UNREACHABLE, msg.reason or "planning: goal unreachable")
+            self.finish(Outcome.UNREACHABLE, msg.reason or "planning: goal unreachable")
+        if (
+            msg.status == local_plan_lcmt.SAFE_STOP
+            and msg.reason == NO_GOAL_REASON
+            and self._start_utime is not None
+        ):
+            last = self._goal_sent_utime
+            if last is None or self.now_utime() - last >= GOAL_RESEND_MIN_S * 1e6:
+                self.publish_goal()  # planning restarted, or the goal message was lost
 
     def monitor(self) -> None:
         if not self.started:
@@ -173,23 +211,52 @@ class MissionNode(Node):
         recent = [t for t in self._plan_times if now - t <= 2_000_000]
         p.plans_per_s = len(recent) / 2.0
         if self._person is not None:
-            g = self.scenario.goal
+            g = self.goal
             p.person_to_goal_m = math.hypot(self._person[0] - g.x, self._person[1] - g.y)
             if p.person_to_goal_m <= g.tolerance:
-                self._finish(Outcome.SUCCESS, f"person reached the goal in {p.elapsed_s:.1f} s")
+                self.finish(Outcome.SUCCESS, f"person reached the goal in {p.elapsed_s:.1f} s")
         if p.elapsed_s >= self.scenario.timeout_s:
-            self._finish(Outcome.TIMEOUT, f"no arrival within {self.scenario.timeout_s:.0f} s")
+            self.finish(Outcome.TIMEOUT, f"no arrival within {self.scenario.timeout_s:.0f} s")
 
-    def _finish(self, outcome: str, reason: str) -> None:
+    def finish(self, outcome: str, reason: str) -> None:
         if self.outcome is None:
             self.outcome, self.outcome_reason = outcome, reason
 
     def status_detail(self) -> dict:
-        return {"outcome": self.outcome, "reason": self.outcome_reason, **vars(self.progress)}
+        return {
+            "outcome": self.outcome,
+            "reason": self.outcome_reason,
+            "goal_id": self.goal_id,
+            "goals_sent": self.goals_sent,
+            **vars(self.progress),
+        }
+
+    def peer_problems(self) -> list[str]:
+        """One short phrase per degraded or failing peer, from its last heartbeat."""
+        out = []
+        for name, msg in sorted(self.peer_status.items()):
+            if msg.state in (NodeState.DEGRADED, NodeState.ERROR):
+                out.append(f"{name} {NodeState.NAMES[msg.state]}: {_why(msg)}")
+            if self._new_bad.get(name, 0) > 0:
+                out.append(f"{name} dropped {self._new_bad[name]} bad messages ({msg.last_error})")
+        return out
 
     def progress_line(self) -> str:
         p = self.progress
-        return (
+        line = (
             f"t={p.elapsed_s:6.1f}s  person->goal={p.person_to_goal_m:5.2f}m  leash={p.mode:5s}  "
             f"F={p.tension_n:5.1f}N  plans={p.plans_per_s:4.1f}/s  plan={p.plan_status}"
         )
+        problems = self.peer_problems()
+        return line + ("  | " + "; ".join(problems) if problems else "")
+
+
+def _why(msg: process_status_lcmt) -> str:
+    """The reason a heartbeat gives: its detail's reason (control's override), else the last
+    error."""
+    try:
+        detail = json.loads(msg.detail)
+        reason = detail.get("reason") or detail.get("last_reason") or ""
+    except (ValueError, AttributeError):
+        reason = ""
+    return str(reason or msg.last_error or "no reason given")[:120]
