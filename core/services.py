@@ -40,8 +40,11 @@ class Service:
     publisher: str = ""
 
 
-#: Processes of the stack that publish a heartbeat on `status_<name>`.
-PROCESS_NAMES = ("sim", "perception", "planning", "control", "launcher")
+#: Processes of the stack that publish a heartbeat on `status_<name>`; the last three are the
+#: real robot's sensor drivers (`drivers/`), started instead of the sim.
+PROCESS_NAMES = (
+    "sim", "perception", "planning", "control", "launcher", "rplidar", "camera", "gimbal_leash"
+)  # fmt: skip
 
 _SERVICES = [
     # The robot (or the sim standing in for it).
