@@ -15,7 +15,7 @@ Board -> host:
     `$L,<ms>,<counts>*CS`        raw load-cell reading (HX711, 24-bit signed), each sample (80 Hz)
     `$E,<code>,<text>*CS`        a fault: 1 = load cell not responding, 2 = servo feedback lost
 
-Example: `$G,3142,150*1D` points the camera backwards, 0.15 rad down. The host turns counts
+Example: `$G,3142,150*77` points the camera backwards, 0.15 rad down. The host turns counts
 into newtons with the calibration of `drivers.config.TensionCalibration`.
 """
 
