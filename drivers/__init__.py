@@ -5,3 +5,9 @@ publishes (`lidar_scan`, `depth_image`, `gimbal_state`, `leash_tension`), so not
 downstream changes between the sim and the robot. Protocol and device logic live here; the
 processes in `apps/` are thin shells.
 """
+
+from core.cli import UserError
+
+
+class DeviceError(UserError):
+    """A device that is missing or does not speak its protocol (one line, names the device)."""

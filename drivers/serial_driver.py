@@ -15,14 +15,10 @@ import time
 
 import serial
 
-from core.cli import UserError
 from core.node import Node, NodeState
+from drivers import DeviceError
 
 STARTUP_POLL_S = 0.005  # [s]
-
-
-class DeviceError(UserError):
-    """A device that is missing or does not speak its protocol (one line, names the device)."""
 
 
 class SerialDriver(Node):

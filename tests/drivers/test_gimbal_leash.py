@@ -11,10 +11,10 @@ import subprocess
 import lcm
 import pytest
 
+from drivers import DeviceError
 from drivers import gimbal_leash_protocol as glp
 from drivers.config import GimbalLeashConfig
 from drivers.gimbal_leash import calibrate, two_point
-from drivers.serial_driver import DeviceError
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from tests.drivers.common import Bus, start_driver, stop
 from tests.drivers.fakes import FakeGimbalLeash, FakeRplidar, wall_ranges_mm
