@@ -104,6 +104,7 @@ def test_driver_follows_commands_and_reports_newtons_through_faults_and_replug(
         fake.silent = False
         assert bus.pump(5, lambda: bus.status("gimbal_leash")[0] == 1)  # reconnected
         fake.unplug()
+        bus.pump(0.3)  # what was already on its way
         n = len(tension)
         bus.pump(1.5)
         assert len(tension) == n and bus.status("gimbal_leash")[0] == 3

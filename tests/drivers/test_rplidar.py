@@ -159,6 +159,7 @@ def test_driver_publishes_the_fakes_revolutions_through_garbage_silence_and_unpl
 
         fake.unplug()
         assert bus.pump(5, lambda: bus.status("rplidar")[0] == 3)
+        bus.pump(0.3)  # what was already on its way
         assert "rplidar" in bus.status("rplidar")[1] and str(fake.link) in bus.status("rplidar")[1]
         n = len(scans)
         bus.pump(1.5)
