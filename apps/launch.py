@@ -4,7 +4,8 @@ terminal; stop cleanly on arrival, timeout, collision, a crashed process or Ctrl
 metrics and plots. The last line printed is the run folder.
 
 With `--real-robot` the sim is not started: the robot publishes `state_estimator` and reads
-`interface`, and the sensor drivers publish the sensor channels (listed at start-up).
+`interface`, and the sensor drivers publish the sensor channels (listed at start-up); with
+`--hardware FILE` the launcher starts and stops the drivers that file configures.
 """
 
 from __future__ import annotations
@@ -22,12 +23,13 @@ from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions, ProcessSpec
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
-from core.cli import parser, run_main
+from core.cli import UserError, parser, run_main
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode
 from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
+from drivers.config import Hardware
 from lcmtypes.estop_lcmt import estop_lcmt
 
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
@@ -122,12 +124,26 @@ def _stop(children: dict[str, subprocess.Popen]) -> None:
                 proc.wait()
 
 
+def _hardware(path: str | None, real_robot: bool) -> Hardware | None:
+    """The hardware file, checked before anything starts: every device it names exists."""
+    if path is None:
+        return None
+    if not real_robot:
+        raise UserError("--hardware is for the real robot: add --real-robot")
+    hardware = Hardware.load(path)
+    missing = hardware.missing_devices()
+    if missing:
+        raise UserError(f"{hardware.path}: {missing[0]}")
+    return hardware
+
+
 def main(argv: Sequence[str] | None) -> int:
     ap = parser("apps.launch", __doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenarios/paper_doorway/scenario.yaml")
     ap.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL [%(default)s]")
     ap.add_argument("--real-robot", action="store_true", help="do not start the sim")
+    ap.add_argument("--hardware", help="with --real-robot: start the drivers of this hardware YAML")
     ap.add_argument("--runs-dir", default=str(RUNS_DIR), help="where run folders go [%(default)s]")
     ap.add_argument(
         "--timeout", type=float, default=None, help="override the scenario's timeout [s]"
@@ -138,11 +154,14 @@ def main(argv: Sequence[str] | None) -> int:
     if args.timeout is not None:
         scenario = dataclasses.replace(scenario, timeout_s=args.timeout)
     seed = scenario.seed if args.seed is None else args.seed
+    hardware = _hardware(args.hardware, args.real_robot)
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     log_path = run_dir / LOG_NAME
     opts = LaunchOptions(
-        str(scenario.path.resolve()), seed, args.lcm_url, str(log_path), args.real_robot
-    )
+        str(scenario.path.resolve()), seed, args.lcm_url, str(log_path), args.real_robot,
+        "" if hardware is None else str(hardware.path.resolve()),
+        () if hardware is None else hardware.drivers(),
+    )  # fmt: skip
     write_run_info(
         run_dir, scenario, seed, "processes", lcm_url=args.lcm_url, real_robot=args.real_robot
     )
@@ -151,6 +170,8 @@ def main(argv: Sequence[str] | None) -> int:
     if args.real_robot:
         print(f"expecting from the robot and its drivers: {', '.join(ROBOT_CHANNELS)}; "
               "sending the robot gamepad_lcmt on 'interface' at 100 Hz")  # fmt: skip
+        if opts.drivers:
+            print(f"starting the drivers of {opts.hardware}: {', '.join(opts.drivers)}")
     children: dict[str, subprocess.Popen] = {}
     node: LauncherNode | None = None
     try:

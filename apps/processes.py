@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from core.lcm_tools import lcm_tool, with_receive_buffer
 from core.services import SERVICES
+from drivers.config import DRIVER_NAMES
 
 
 @dataclass(frozen=True)
@@ -18,6 +19,8 @@ class LaunchOptions:
     lcm_url: str
     log_path: str
     real_robot: bool = False
+    hardware: str = ""  # the hardware YAML of the real robot's drivers (`drivers.config`)
+    drivers: tuple[str, ...] = ()  # the drivers it configures
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,18 @@ def _logger(o: LaunchOptions) -> list[str]:
             o.log_path]  # fmt: skip
 
 
+def _driver(name: str) -> Callable[[LaunchOptions], list[str]]:
+    def argv(o: LaunchOptions) -> list[str]:
+        return [sys.executable, "-m", f"apps.{name}", "--hardware", o.hardware,
+                "--lcm-url", o.lcm_url]  # fmt: skip
+
+    return argv
+
+
+def _configured(name: str) -> Callable[[LaunchOptions], bool]:
+    return lambda o: o.real_robot and name in o.drivers
+
+
 def _always(_: LaunchOptions) -> bool:
     return True
 
@@ -57,10 +72,12 @@ def _simulated(o: LaunchOptions) -> bool:
     return not o.real_robot
 
 
-#: Start order matters: the logger first (no message is lost), the sim before its readers.
+#: Start order matters: the logger first (no message is lost), the sim (or, on the real robot,
+#: the sensor drivers the hardware file names) before its readers.
 PROCESSES: tuple[ProcessSpec, ...] = (
     ProcessSpec("logger", _logger, _always, drain_s=0.5),
     ProcessSpec("sim", _node("apps.sim"), _simulated),
+    *(ProcessSpec(name, _driver(name), _configured(name)) for name in DRIVER_NAMES),
     ProcessSpec("perception", _node("apps.perception"), _always),
     ProcessSpec("planning", _node("apps.planning"), _always),
     ProcessSpec("control", _node("apps.control"), _always, realtime_priority=20),
