@@ -148,6 +148,9 @@ class CameraNode(Node):
         node.source = open_source(cfg)  # a missing camera at start-up: one line, exit 2
         return node
 
+    def label(self) -> str:
+        return f"{self.name} {self.cfg.source}"
+
     def on_gimbal_state(self, msg: gimbal_state_lcmt) -> None:
         if msg.valid:
             self._gimbal = msg

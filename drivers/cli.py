@@ -11,8 +11,8 @@ from typing import TypeVar
 from core.cli import parser
 from core.config import from_dict
 from core.lcm_tools import DEFAULT_LCM_URL
-from core.node import Node
 from core.runtime_process import ProcessRuntime
+from drivers.camera import CameraNode
 from drivers.config import Hardware
 from drivers.serial_driver import SerialDriver, start_or_fail
 
@@ -40,7 +40,7 @@ def driver_config(args: argparse.Namespace, section: str, cls: type[T], **overri
     return from_dict(cls, given, "command line")
 
 
-def run_driver(node: Node, args: argparse.Namespace) -> int:
+def run_driver(node: SerialDriver | CameraNode, args: argparse.Namespace) -> int:
     """Run `node` on LCM; a serial driver's device must be ready first."""
     runtime = ProcessRuntime(node, lcm_url=args.lcm_url)
     if isinstance(node, SerialDriver):
@@ -49,6 +49,6 @@ def run_driver(node: Node, args: argparse.Namespace) -> int:
         except Exception:
             node.on_stop()
             raise
-        print(f"{node.label()}: ready", flush=True)
+    print(f"{node.label()}: ready", flush=True)
     runtime.run(args.duration)
     return 0
