@@ -82,8 +82,8 @@ class CaptureSource:
             self.cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"Z16 "))
             self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, cfg.width)
             self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, cfg.height)
-        else:
-            self.cap = cv2.VideoCapture(source)
+        else:  # a recording: 16-bit depth survives in lossless FFV1 (e.g. .mkv), read as it is
+            self.cap = cv2.VideoCapture(source, cv2.CAP_FFMPEG, [cv2.CAP_PROP_CONVERT_RGB, 0])
         self.cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)  # keep depth as it is, no colour conversion
         self.loop = cfg.loop and not self.openni and not source.startswith("/dev/")
         self.size = (cfg.height, cfg.width)

@@ -104,6 +104,29 @@ def test_folder_replay_carries_depth_intrinsics_and_gimbal_and_perception_finds_
 
 
 @needs_data
+def test_a_16_bit_video_replays_the_same_depth(tmp_path):
+    frames = [cv2.imread(str(RGBD / f), cv2.IMREAD_UNCHANGED) for f in
+              ("five_people_depth_mm.png", "no_person_depth_mm.png")]  # fmt: skip
+    video = tmp_path / "depth.mkv"
+    params = [cv2.VIDEOWRITER_PROP_DEPTH, cv2.CV_16U, cv2.VIDEOWRITER_PROP_IS_COLOR, 0]
+    fourcc = cv2.VideoWriter_fourcc(*"FFV1")
+    writer = cv2.VideoWriter(str(video), cv2.CAP_FFMPEG, fourcc, 15.0, (640, 480), params)
+    for f in frames:
+        writer.write(f)
+    writer.release()
+    camera = CameraNode.from_config(CameraConfig(str(video), str(XML), use_gimbal=False))
+    rt = LockstepRuntime([camera])
+    got: list[depth_image_lcmt] = []
+    rt.listen("depth_image", lambda c, d: got.append(depth_image_lcmt.decode(d)))
+    rt.run_for(0.3)  # 5 frames: the video twice and a half (it loops)
+    assert len(got) == 5 and all(m.valid for m in got)
+    for i, msg in enumerate(got):
+        depth = cv2.imdecode(np.frombuffer(bytes(msg.png), np.uint8), cv2.IMREAD_UNCHANGED)
+        assert np.array_equal(depth, frames[i % 2])
+        assert (msg.pan, msg.tilt) == pytest.approx((camera.cfg.pan, camera.cfg.tilt))  # fixed
+
+
+@needs_data
 def test_frames_without_a_recent_gimbal_state_are_invalid():
     camera = CameraNode.from_config(CameraConfig(str(RGBD), str(XML)))
     rt = LockstepRuntime([camera])
