@@ -32,14 +32,7 @@ HELLO_REPEAT_S = 0.5  # ask `$Q` again this often until the board answers [s]
 
 class GimbalLeashNode(SerialDriver):
     def __init__(self, cfg: GimbalLeashConfig) -> None:
-        super().__init__(
-            "gimbal_leash",
-            cfg.port,
-            cfg.baud,
-            poll_hz=cfg.poll_hz,
-            retry_s=cfg.retry_s,
-            silent_timeout_s=cfg.silent_timeout_s,
-        )
+        super().__init__("gimbal_leash", cfg)
         self.cfg = cfg
         self.lines = glp.LineStream()
         self.version: int | None = None  # the board's protocol version, once it said hello

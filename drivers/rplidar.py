@@ -57,14 +57,7 @@ ASKED = {HEALTH: "GET_HEALTH", INFO: "GET_INFO", STARTING: "SCAN"}
 
 class RplidarNode(SerialDriver):
     def __init__(self, cfg: RplidarConfig) -> None:
-        super().__init__(
-            "rplidar",
-            cfg.port,
-            cfg.baud,
-            poll_hz=cfg.poll_hz,
-            retry_s=cfg.retry_s,
-            silent_timeout_s=cfg.silent_timeout_s,
-        )
+        super().__init__("rplidar", cfg)
         self.cfg = cfg
         self.stream = ResponseStream()
         self.assembler = RevolutionAssembler(cfg.num_beams, cfg.range_min, cfg.range_max)

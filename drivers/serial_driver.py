@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import os
 import time
+from typing import Protocol
 
 import serial
 
@@ -21,27 +22,28 @@ from drivers import DeviceError
 STARTUP_POLL_S = 0.005  # [s]
 
 
+class SerialConfig(Protocol):
+    """What every serial driver's configuration holds (`drivers.config`)."""
+
+    port: str
+    baud: int
+    poll_hz: float  # [Hz]
+    retry_s: float  # [s]
+    silent_timeout_s: float  # [s]
+
+
 class SerialDriver(Node):
     """Base of a driver on a serial port. Subclasses implement `on_open`, `on_data` and
     `ready`; they call `send` and `fail`."""
 
     main_task = "poll"
 
-    def __init__(
-        self,
-        name: str,
-        port: str,
-        baud: int,
-        *,
-        poll_hz: float,
-        retry_s: float,
-        silent_timeout_s: float,
-    ) -> None:
+    def __init__(self, name: str, cfg: SerialConfig) -> None:
         super().__init__(name)
-        self.port_path = port
-        self.baud = baud
-        self.retry_utime = round(retry_s * 1e6)
-        self.silent_utime = round(silent_timeout_s * 1e6)
+        self.port_path = cfg.port
+        self.baud = cfg.baud
+        self.retry_utime = round(cfg.retry_s * 1e6)
+        self.silent_utime = round(cfg.silent_timeout_s * 1e6)
         self.port: serial.Serial | None = None
         self.problem = ""  # why the device is not delivering, "" when it is
         self.first_failure = ""  # the first problem before the device was ever ready
@@ -51,7 +53,7 @@ class SerialDriver(Node):
         self.bytes_in = 0
         self._next_open = 0
         self._last_rx = 0
-        self.every(poll_hz, self.poll, name="poll")
+        self.every(cfg.poll_hz, self.poll, name="poll")
 
     # --- for subclasses --------------------------------------------------------------------
     @property

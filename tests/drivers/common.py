@@ -3,6 +3,7 @@ collect what it publishes."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -51,6 +52,13 @@ class Bus:
 def start_driver(module: str, *args: str, url: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", module, *args, "--lcm-url", url]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def wait(proc: subprocess.Popen, timeout: float) -> subprocess.Popen:
+    """`proc`, after it exited or `timeout` passed."""
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout)
+    return proc
 
 
 def stop(proc: subprocess.Popen) -> tuple[int, str, str]:

@@ -5,9 +5,6 @@ the set-points the board received; and the two-point calibration."""
 
 from __future__ import annotations
 
-import contextlib
-import subprocess
-
 import lcm
 import pytest
 
@@ -16,7 +13,7 @@ from drivers import gimbal_leash_protocol as glp
 from drivers.config import GimbalLeashConfig
 from drivers.gimbal_leash import calibrate, two_point
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
-from tests.drivers.common import Bus, start_driver, stop
+from tests.drivers.common import Bus, start_driver, stop, wait
 from tests.drivers.fakes import FakeGimbalLeash, FakeRplidar, wall_ranges_mm
 
 CHANNELS = ("gimbal_state", "leash_tension", "status_gimbal_leash")
@@ -126,14 +123,14 @@ def test_wrong_device_and_missing_device_are_one_line_errors(tmp_path, test_lcm_
     lidar.plug()
     try:
         proc = start_driver("apps.gimbal_leash", "--port", str(lidar.link), url=test_lcm_url)
-        code, _, err = stop(_wait(proc, 20))
+        code, _, err = stop(wait(proc, 20))
     finally:
         lidar.unplug()
     assert code == 2
     (line,) = err.strip().splitlines()
     assert line.startswith(f"error: gimbal_leash {lidar.link}: no '$gimbal_leash' hello")
     proc = start_driver("apps.gimbal_leash", "--port", str(tmp_path / "nope"), url=test_lcm_url)
-    code, _, err = stop(_wait(proc, 20))
+    code, _, err = stop(wait(proc, 20))
     assert code == 2 and err.strip() == (
         f"error: gimbal_leash {tmp_path / 'nope'}: cannot open: No such file or directory"
     )
@@ -156,9 +153,3 @@ def test_calibration_recovers_the_load_cells_offset_and_scale(tmp_path):
     assert len(steps) == 2 and "Unload" in steps[0] and "49 N" in steps[1]
     assert cal.offset_counts == pytest.approx(8123.0, abs=1.0)
     assert cal.newtons_per_count == pytest.approx(0.0125, rel=0.002)
-
-
-def _wait(proc: subprocess.Popen, timeout: float) -> subprocess.Popen:
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        proc.wait(timeout)
-    return proc

@@ -4,16 +4,14 @@ unplug and replug), judged by the `lidar_scan` messages it publishes."""
 
 from __future__ import annotations
 
-import contextlib
 import math
-import subprocess
 
 import numpy as np
 import pytest
 
 from drivers import rplidar_protocol as rp
 from drivers.scan_assembly import RevolutionAssembler
-from tests.drivers.common import Bus, start_driver, stop
+from tests.drivers.common import Bus, start_driver, stop, wait
 from tests.drivers.fakes import FakeGimbalLeash, FakeRplidar, expected_grid, wall_ranges_mm
 
 CHANNELS = ("lidar_scan", "status_rplidar")
@@ -209,7 +207,7 @@ def test_a_lasting_health_error_is_a_one_line_start_up_error(tmp_path, test_lcm_
         "apps.rplidar", "--port", str(fake.link), "--startup-timeout", "3", url=test_lcm_url
     )
     try:
-        code, _, err = stop(_wait(proc, 20))
+        code, _, err = stop(wait(proc, 20))
     finally:
         fake.unplug()
     assert code == 2
@@ -222,7 +220,7 @@ def test_a_lasting_health_error_is_a_one_line_start_up_error(tmp_path, test_lcm_
 def test_missing_device_and_wrong_protocol_are_one_line_errors(tmp_path, test_lcm_url):
     missing = tmp_path / "ttyUSB9"
     proc = start_driver("apps.rplidar", "--port", str(missing), url=test_lcm_url)
-    code, _, err = stop(_wait(proc, 20))
+    code, _, err = stop(wait(proc, 20))
     assert code == 2
     assert err.strip().splitlines() == [
         f"error: rplidar {missing}: cannot open: No such file or directory"
@@ -231,16 +229,10 @@ def test_missing_device_and_wrong_protocol_are_one_line_errors(tmp_path, test_lc
     other.plug()
     try:
         proc = start_driver("apps.rplidar", "--port", str(other.link), url=test_lcm_url)
-        code, _, err = stop(_wait(proc, 20))
+        code, _, err = stop(wait(proc, 20))
     finally:
         other.unplug()
     assert code == 2
     (line,) = err.strip().splitlines()
     assert line.startswith(f"error: rplidar {other.link}: no RPLIDAR answer to GET_HEALTH")
     assert "not an RPLIDAR" in line
-
-
-def _wait(proc: subprocess.Popen, timeout: float) -> subprocess.Popen:
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        proc.wait(timeout)
-    return proc
