@@ -163,8 +163,9 @@ def main(argv: Sequence[str] | None) -> int:
         () if hardware is None else hardware.drivers(),
     )  # fmt: skip
     write_run_info(
-        run_dir, scenario, seed, "processes", lcm_url=args.lcm_url, real_robot=args.real_robot
-    )
+        run_dir, scenario, seed, "processes", lcm_url=args.lcm_url, real_robot=args.real_robot,
+        hardware=opts.hardware, drivers=list(opts.drivers),
+    )  # fmt: skip
     mode = "REAL ROBOT" if args.real_robot else "simulated robot"
     print(f"mission {scenario.name}, seed {seed}, {mode}, LCM {args.lcm_url}")
     if args.real_robot:

@@ -53,24 +53,20 @@ def _openni_xml(path: Path, text: str) -> Intrinsics:
     depth = root.find("depth")
     assert depth is not None  # checked by the caller's sniffing
 
-    def number(name: str, required: bool = True) -> float | None:
+    def number(name: str) -> float | None:
         node = depth.find(name)
         if node is None or node.text is None:
-            if required:
-                raise CalibrationError(f"{path}: depth/{name} missing")
             return None
         try:
             return float(node.text)
         except ValueError:
             raise CalibrationError(f"{path}: depth/{name}: not a number: {node.text!r}") from None
 
-    return Intrinsics(
-        number("focal_length_x"),  # type: ignore[arg-type]
-        number("focal_length_y"),  # type: ignore[arg-type]
-        number("principal_point_x"),  # type: ignore[arg-type]
-        number("principal_point_y"),  # type: ignore[arg-type]
-        number("z_multiplication_factor", required=False),
-    )
+    fx, fy = number("focal_length_x"), number("focal_length_y")
+    cx, cy = number("principal_point_x"), number("principal_point_y")
+    if fx is None or fy is None or cx is None or cy is None:
+        raise CalibrationError(f"{path}: depth/ needs focal_length_x/y and principal_point_x/y")
+    return Intrinsics(fx, fy, cx, cy, number("z_multiplication_factor"))
 
 
 def _opencv_storage(path: Path) -> Intrinsics:

@@ -88,6 +88,8 @@ def test_launcher_starts_the_drivers_and_stops_them_on_timeout(fake_robot, tmp_p
     assert "timeout: no arrival within 10 s" in out, out[-3000:] + done.stderr[-3000:]
     assert _drivers_alive(hw) == []
     run_dir = Path(out.strip().splitlines()[-1])
+    info = json.loads((run_dir / "run.json").read_text())
+    assert info["hardware"] == str(hw) and info["drivers"] == list(DRIVERS)
     for name in DRIVERS:
         assert "ready" in (run_dir / f"{name}.log").read_text()
     beats, channels = _heartbeats(run_dir / "run.lcmlog")
