@@ -17,6 +17,7 @@ import math
 
 import serial
 
+from core.node import NodeState
 from drivers.config import RplidarConfig
 from drivers.rplidar_protocol import (
     CMD_GET_HEALTH,
@@ -190,6 +191,11 @@ class RplidarNode(SerialDriver):
         self.last_scan = rev
         self._scan_times.append(now)
         del self._scan_times[:-11]
+
+    def state(self) -> int:
+        base = super().state()
+        warned = self.health is not None and self.health.status == HEALTH_WARNING
+        return NodeState.DEGRADED if base == NodeState.RUNNING and warned else base
 
     def scan_rate_hz(self) -> float:
         t = self._scan_times

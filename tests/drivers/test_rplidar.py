@@ -199,6 +199,23 @@ def test_health_error_resets_the_device_then_scans(tmp_path, test_lcm_url):
     _check_scans(fake, bus.heard["lidar_scan"])
 
 
+def test_a_health_warning_scans_but_reports_degraded(tmp_path, test_lcm_url):
+    fake = FakeRplidar(tmp_path / "ttyUSB0", wall_ranges_mm)
+    fake.health = (rp.HEALTH_WARNING, 0x8001)
+    fake.plug()
+    bus = Bus(test_lcm_url, CHANNELS)
+    proc = start_driver("apps.rplidar", "--port", str(fake.link), url=test_lcm_url)
+    try:
+        assert bus.pump(15, lambda: len(bus.heard["lidar_scan"]) >= 3)
+        assert bus.pump(3, lambda: bus.heard["status_rplidar"][-1].state == 2)
+    finally:
+        stop(proc)
+        fake.unplug()
+    _, error, detail = bus.status("rplidar")
+    assert detail["health"] == "warning" and "health warning (code 0x8001)" in error
+    assert rp.CMD_RESET not in fake.requests
+
+
 def test_a_lasting_health_error_is_a_one_line_start_up_error(tmp_path, test_lcm_url):
     fake = FakeRplidar(tmp_path / "ttyUSB0", wall_ranges_mm)
     fake.health, fake.sticky_health = (rp.HEALTH_ERROR, 0x0004), True
