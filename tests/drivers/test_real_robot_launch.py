@@ -1,8 +1,8 @@
 """`apps.launch --real-robot --hardware FILE` with all three drivers on fakes: a fake robot
 (the sim's world answering `interface` with `state_estimator`), a fake RPLIDAR fed by the sim's
 ray caster and a fake gimbal/leash board on pseudo-terminals, and the folder camera on the real
-Kinect frames. The launcher starts the drivers the file names, and stops them on timeout and
-on Ctrl-C: none outlives it, and each says "stopping" on its way out."""
+Kinect frames. The launcher starts the drivers the file names, and stops them on timeout, on
+Ctrl-C and when a driver fails at start (its one-line error in its log): none outlives it."""
 
 from __future__ import annotations
 
@@ -122,3 +122,22 @@ def test_ctrl_c_stops_the_drivers_too(fake_robot, tmp_path):
             proc.kill()
     assert "interrupted" in out, out[-2000:] + err[-2000:]
     assert _drivers_alive(hw) == []
+
+
+def test_a_driver_that_fails_at_start_ends_the_mission_and_stops_the_rest(fake_robot, tmp_path):
+    url, hw = fake_robot
+    wrong = tmp_path / "wrong.yaml"  # the lidar driver pointed at the gimbal/leash board
+    board_port = str(tmp_path / "ttyACM0")
+    rplidar, camera, *_ = hw.read_text().splitlines()
+    wrong.write_text(f"rplidar: {{port: {board_port}}}\n{camera}\n")
+    assert rplidar.startswith("rplidar:") and camera.startswith("camera:")
+    done = subprocess.run(
+        _launch(url, wrong, tmp_path / "runs", "--timeout", "60"),
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert done.returncode == 1
+    assert "crashed: process rplidar exited with code 2" in done.stdout, done.stdout[-2000:]
+    assert _drivers_alive(wrong) == []
+    run_dir = Path(done.stdout.strip().splitlines()[-1])
+    (line,) = (run_dir / "rplidar.log").read_text().strip().splitlines()
+    assert line.startswith(f"error: rplidar {board_port}: no RPLIDAR answer to GET_HEALTH")
