@@ -25,9 +25,11 @@ with an angle near 0. A window is accepted as a node only when it checks, follow
 node, and the `CONFIRM` windows right after it check and follow it in turn (one more after a
 long loss of sync, when the previous angle is stale). A rejected window costs one byte, counted
 in `bad_bytes`, and decoding resumes at the next byte. A window of noise passes the checks and
-the angle bounds about once in 300, so three in a row practically never; the price is that the
-`CONFIRM` nodes just before a burst of noise are dropped with it (their beams read "no return"
-rather than a made-up range).
+the angle bounds about once in 300, so noise rarely decodes as a node: only a window that ends
+right where a real node begins can be confirmed (by the real nodes after it); with random
+bursts of 1-7 bytes that happened 4 times in 7,051 bursts. The price is that the `CONFIRM`
+nodes just before a burst are dropped with it (their beams read "no return" rather than a
+made-up range).
 """
 
 from __future__ import annotations

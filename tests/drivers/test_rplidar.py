@@ -172,7 +172,7 @@ def test_driver_publishes_the_fakes_revolutions_through_garbage_silence_and_unpl
         fake.unplug()
     assert code == 0, err
     # A window of noise that checks and fits the angle sequence cannot be told from a node:
-    # about one burst in 500 leaves a wrong range on one beam (1 in 100 allowed here).
+    # about one burst in 1,800 leaves a wrong range on one beam (1 in 100 allowed here).
     assert _check_scans(fake, scans, min_kept=0.9, junk=fake.garbage_bursts // 100) == len(scans)
     stamps = [m.utime for m in scans]
     assert np.all(np.diff(stamps) > 0)
