@@ -8,7 +8,7 @@ import argparse
 import dataclasses
 from typing import TypeVar
 
-from core.cli import parser
+from core.cli import UserError, parser
 from core.config import from_dict
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.runtime_process import ProcessRuntime
@@ -37,6 +37,10 @@ def driver_config(args: argparse.Namespace, section: str, cls: type[T], **overri
     if args.hardware:
         cfg = Hardware.load(args.hardware).section(section)
         return dataclasses.replace(cfg, **given) if given else cfg
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and f.name not in given:
+            raise UserError(f"give --{f.name.replace('_', '-')} (or --hardware FILE)")
     return from_dict(cls, given, "command line")
 
 
