@@ -13,7 +13,8 @@ restart and resume is printed, sent in the launcher heartbeat and written to met
 A stack is refused on an LCM URL another stack already uses (apps.bus_claim).
 
 With `--real-robot` the sim is not started: the robot publishes `state_estimator` and reads
-`interface`, and the sensor drivers publish the sensor channels (listed at start-up).
+`interface`, and the sensor drivers publish the sensor channels (listed at start-up); with
+`--hardware FILE` the launcher starts and stops the drivers that file configures.
 """
 
 from __future__ import annotations
@@ -34,13 +35,14 @@ from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_re
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
 from apps.supervisor import Supervisor
-from core.cli import parser, run_main
+from core.cli import UserError, parser, run_main
 from core.config import load_yaml
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode, Outcome
 from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
+from drivers.config import Hardware
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
@@ -183,12 +185,26 @@ def merge_log_parts(log_path: Path) -> list[Path]:
     return parts
 
 
+def _hardware(path: str | None, real_robot: bool) -> Hardware | None:
+    """The hardware file, checked before anything starts: every device it names exists."""
+    if path is None:
+        return None
+    if not real_robot:
+        raise UserError("--hardware is for the real robot: add --real-robot")
+    hardware = Hardware.load(path)
+    missing = hardware.missing_devices()
+    if missing:
+        raise UserError(f"{hardware.path}: {missing[0]}")
+    return hardware
+
+
 def main(argv: Sequence[str] | None) -> int:
     ap = parser("apps.launch", __doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenarios/paper_doorway/scenario.yaml")
     ap.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL [%(default)s]")
     ap.add_argument("--real-robot", action="store_true", help="do not start the sim")
+    ap.add_argument("--hardware", help="with --real-robot: start the drivers of this hardware YAML")
     ap.add_argument("--runs-dir", default=str(RUNS_DIR), help="where run folders go [%(default)s]")
     ap.add_argument(
         "--timeout", type=float, default=None, help="override the scenario's timeout [s]"
@@ -200,19 +216,25 @@ def main(argv: Sequence[str] | None) -> int:
         scenario = dataclasses.replace(scenario, timeout_s=args.timeout)
     seed = scenario.seed if args.seed is None else args.seed
     claim = claim_bus(args.lcm_url)
+    hardware = _hardware(args.hardware, args.real_robot)
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     log_path = run_dir / LOG_NAME
     opts = LaunchOptions(
-        str(scenario.path.resolve()), seed, args.lcm_url, str(log_path), args.real_robot
-    )
+        str(scenario.path.resolve()), seed, args.lcm_url, str(log_path), args.real_robot,
+        "" if hardware is None else str(hardware.path.resolve()),
+        () if hardware is None else hardware.drivers(),
+    )  # fmt: skip
     write_run_info(
-        run_dir, scenario, seed, "processes", lcm_url=args.lcm_url, real_robot=args.real_robot
-    )
+        run_dir, scenario, seed, "processes", lcm_url=args.lcm_url, real_robot=args.real_robot,
+        hardware=opts.hardware, drivers=list(opts.drivers),
+    )  # fmt: skip
     mode = "REAL ROBOT" if args.real_robot else "simulated robot"
     print(f"mission {scenario.name}, seed {seed}, {mode}, LCM {args.lcm_url}")
     if args.real_robot:
         print(f"expecting from the robot and its drivers: {', '.join(ROBOT_CHANNELS)}; "
               "sending the robot gamepad_lcmt on 'interface' at 100 Hz")  # fmt: skip
+        if opts.drivers:
+            print(f"starting the drivers of {opts.hardware}: {', '.join(opts.drivers)}")
     node: LauncherNode | None = None
 
     def opts_for_restart(name: str, n: int) -> LaunchOptions:
