@@ -27,6 +27,15 @@ def new_run_dir(scenario_name: str, seed: int, root: Path = RUNS_DIR) -> Path:
     return path
 
 
+def log_path_of(run: str | Path) -> Path:
+    """A run folder's log, or the log file itself; a missing one is the user's mistake."""
+    run = Path(run)
+    log_path = run / LOG_NAME if run.is_dir() else run
+    if not log_path.exists():
+        raise UserError(f"{log_path}: no such log")
+    return log_path
+
+
 def write_report(
     log_path: Path,
     out_dir: Path,
@@ -107,10 +116,7 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument("--scenario", help="scenario YAML for the model and map (optional)")
     ap.add_argument("--out", help="output folder (default: the run folder / the log's folder)")
     args = ap.parse_args(argv)
-    run = Path(args.run)
-    log_path = run / LOG_NAME if run.is_dir() else run
-    if not log_path.exists():
-        raise UserError(f"{log_path}: no such log")
+    log_path = log_path_of(args.run)
     out = Path(args.out) if args.out else log_path.parent
     out.mkdir(parents=True, exist_ok=True)
     params, grid = ModelParams(), None
