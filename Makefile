@@ -11,14 +11,25 @@ SCENARIO ?= scenarios/paper_doorway/scenario.yaml
 SEED ?= 0
 ARGS ?=
 LCM_URL ?= udpm://239.255.76.67:7667?ttl=0
+# VIEW=1: watch the run in a browser (installs the `viewer` extra); MCAP=1: also write run.mcap.
+VIEW ?=
+MCAP ?=
+VIEWER_STAMP := $(VENV)/.viewer-installed
+RUN_FLAGS := $(if $(filter 1,$(VIEW)),--view) $(if $(filter 1,$(MCAP)),--mcap)
+RUN_DEPS := $(TYPES_STAMP) $(if $(filter 1,$(VIEW)),$(VIEWER_STAMP))
 
-.PHONY: venv types test test-fast run-robot run-lockstep spy bench lint format clean
+.PHONY: venv viewer types test test-fast run-robot run-lockstep spy bench lint format clean
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+viewer: $(VIEWER_STAMP)
+$(VIEWER_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,viewer]'
 	touch $@
 
 # Python modules for every type, and a jar of the types for lcm-spy.
@@ -38,11 +49,11 @@ test: $(TYPES_STAMP)
 test-fast: $(TYPES_STAMP)
 	$(BIN)/pytest -q -m "not slow"
 
-run-robot: $(TYPES_STAMP)
-	$(PY) -m apps.launch --scenario $(SCENARIO) --seed $(SEED) $(ARGS)
+run-robot: $(RUN_DEPS)
+	$(PY) -m apps.launch --scenario $(SCENARIO) --seed $(SEED) $(RUN_FLAGS) $(ARGS)
 
-run-lockstep: $(TYPES_STAMP)
-	$(PY) -m apps.run_lockstep --scenario $(SCENARIO) --seed $(SEED) $(ARGS)
+run-lockstep: $(RUN_DEPS)
+	$(PY) -m apps.run_lockstep --scenario $(SCENARIO) --seed $(SEED) $(RUN_FLAGS) $(ARGS)
 
 spy: $(TYPES_STAMP)
 	CLASSPATH=$(JAR):$$($(PY) -m core.lcm_tools jar-path) $(BIN)/lcm-spy --lcm-url='$(LCM_URL)'

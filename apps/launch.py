@@ -18,10 +18,12 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from apps.export_mcap import MCAP_NAME
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions, ProcessSpec
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
+from apps.view import keep_view_open, start_view_process, stop_view_process
 from core.cli import parser, run_main
 from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode
@@ -29,6 +31,7 @@ from core.occupancy_map import OccupancyGrid
 from core.runtime_process import ProcessRuntime
 from core.scenario import Scenario
 from lcmtypes.estop_lcmt import estop_lcmt
+from viz.mcap_export import export_mcap
 
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
 #: Each process is single-threaded by design; math libraries' worker threads (which busy-wait
@@ -132,6 +135,8 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument(
         "--timeout", type=float, default=None, help="override the scenario's timeout [s]"
     )
+    ap.add_argument("--view", action="store_true", help="watch the run in a browser (apps.view)")
+    ap.add_argument("--mcap", action="store_true", help="also write run.mcap (apps.export_mcap)")
     args = ap.parse_args(argv)
     scenario = Scenario.load(args.scenario)
     validate_sections(scenario)
@@ -153,7 +158,11 @@ def main(argv: Sequence[str] | None) -> int:
               "sending the robot gamepad_lcmt on 'interface' at 100 Hz")  # fmt: skip
     children: dict[str, subprocess.Popen] = {}
     node: LauncherNode | None = None
+    view = None  # (process, page URL): not a child of the stack, which never waits for it
     try:
+        if args.view:
+            view = start_view_process(args.lcm_url, scenario.path, run_dir / "view.log")
+            print(f"view: {view[1]}", flush=True)
         for spec in PROCESSES:
             if spec.should_run(opts):
                 children[spec.name] = _start(spec, opts, run_dir)
@@ -168,19 +177,27 @@ def main(argv: Sequence[str] | None) -> int:
                 time.sleep(0.3)  # let control hear it before it is stopped
         finally:
             _stop(children)
+            if view is not None and sys.exc_info()[0] is not None:  # failing: no view left
+                stop_view_process(view[0])
     print()
     outcome = node.outcome or "interrupted"
     print(f"{outcome}: {node.outcome_reason or 'stopped by the user'}")
     if not log_path.exists():
         print(f"no log was recorded (see {run_dir}/logger.log)", file=sys.stderr)
         print(run_dir)
+        if view is not None:
+            stop_view_process(view[0])
         return 1
     run_info = {"outcome": outcome, "outcome_reason": node.outcome_reason, "runtime": "processes"}
     grid = OccupancyGrid.load(scenario.map_path)
     metrics = write_report(log_path, run_dir, scenario.model, grid, run_info)
+    if args.mcap:
+        print(f"mcap: {export_mcap(log_path, run_dir / MCAP_NAME, scenario.model).out}")
     for line in summary_lines(metrics):
         print(line)
-    print(run_dir)
+    print(run_dir, flush=True)
+    if view is not None:
+        keep_view_open(*view)
     return 0 if outcome == "success" and metrics.get("success") else 1
 
 

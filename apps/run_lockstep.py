@@ -10,14 +10,18 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from apps.export_mcap import MCAP_NAME
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.stack import build_nodes, validate_sections
+from apps.view import forward_lockstep, keep_view_open, start_view_process, stop_view_process
 from core.cli import parser, run_main
+from core.lcm_tools import DEFAULT_LCM_URL
 from core.mission import MissionNode
 from core.occupancy_map import OccupancyGrid
 from core.runtime_lockstep import LockstepRuntime
 from core.scenario import Scenario
 from core.services import SERVICES
+from viz.mcap_export import export_mcap
 
 PROGRESS_EVERY_S = 5.0  # simulated seconds between progress lines
 
@@ -33,11 +37,19 @@ class LockstepResult:
 
 
 def run_mission(
-    scenario: Scenario, seed: int, run_dir: Path, *, progress: Callable[[str], None] | None = None
+    scenario: Scenario,
+    seed: int,
+    run_dir: Path,
+    *,
+    progress: Callable[[str], None] | None = None,
+    view_lcm_url: str | None = None,
 ) -> LockstepResult:
+    """`view_lcm_url`: also publish the drawn channels there, for a live view (apps.view)."""
     validate_sections(scenario)
     mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
     rt = LockstepRuntime([*build_nodes(scenario, seed), mission], record=True)
+    if view_lcm_url is not None:
+        forward_lockstep(rt, view_lcm_url)
     wall0 = time.perf_counter()
     done = lambda: mission.outcome is not None  # noqa: E731
     while not done():
@@ -74,20 +86,39 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument("--scenario", default="scenarios/paper_doorway/scenario.yaml")
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--runs-dir", default=str(RUNS_DIR))
+    ap.add_argument("--view", action="store_true", help="watch the run in a browser (apps.view)")
+    ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL for --view [%(default)s]")
+    ap.add_argument("--mcap", action="store_true", help="also write run.mcap (apps.export_mcap)")
     args = ap.parse_args(argv)
     scenario = Scenario.load(args.scenario)
     seed = scenario.seed if args.seed is None else args.seed
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     write_run_info(run_dir, scenario, seed, "lockstep")
     print(f"lockstep mission {scenario.name} seed {seed} (simulated clock)", flush=True)
-    result = run_mission(scenario, seed, run_dir, progress=lambda s: print(s, flush=True))
+    view = None
+    if args.view:
+        view = start_view_process(args.lcm_url, scenario.path, run_dir / "view.log")
+        print(f"view: {view[1]}", flush=True)
+    try:
+        result = run_mission(
+            scenario, seed, run_dir, progress=lambda s: print(s, flush=True),
+            view_lcm_url=args.lcm_url if args.view else None,
+        )  # fmt: skip
+    except BaseException:
+        if view is not None:
+            stop_view_process(view[0])
+        raise
     print(
         f"{result.outcome}: {result.reason} "
         f"({result.sim_s:.1f} s simulated in {result.wall_s:.1f} s)"
     )
+    if args.mcap:
+        print(f"mcap: {export_mcap(run_dir / LOG_NAME, run_dir / MCAP_NAME, scenario.model).out}")
     for line in summary_lines(result.metrics):
         print(line)
-    print(run_dir)
+    print(run_dir, flush=True)
+    if view is not None:
+        keep_view_open(*view)
     return 0 if result.metrics.get("success") else 1
 
 

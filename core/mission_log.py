@@ -4,7 +4,7 @@ never fatal."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -64,3 +64,25 @@ class MissionLog:
     def last(self, channel: str) -> Any | None:
         msgs = self.messages.get(channel)
         return msgs[-1] if msgs else None
+
+
+def iter_events(path: str | Path) -> Iterator[lcm.Event]:
+    """The events of an LCM log in order, streamed; a file that is not a log (or has no
+    events) is the user's mistake, a truncated tail ends the stream quietly."""
+    path = Path(path)
+    try:
+        events = lcm.EventLog(str(path), "r")
+    except OSError as exc:
+        raise UserError(f"{path}: cannot open as an LCM log: {exc}") from None
+    read = 0
+    try:
+        for event in events:
+            read += 1
+            yield event
+    except (OSError, ValueError) as exc:
+        if read == 0:
+            raise UserError(f"{path}: not an LCM event log ({exc})") from None
+    finally:
+        events.close()
+    if read == 0:
+        raise UserError(f"{path}: no LCM events (empty, or not an LCM event log)")

@@ -28,17 +28,16 @@ import base64
 import json
 import math
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
 
-import lcm
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from core.cli import UserError
+from core.mission_log import iter_events
 from core.model import ModelParams
 from core.services import SERVICES
 from viz import foxglove_schemas as fx
@@ -296,25 +295,6 @@ class ExportSummary:
     skipped_events: int = 0  # events on channels the stack does not know, or undecodable
 
 
-def _events(log_path: Path) -> Iterator[Any]:
-    try:
-        events = lcm.EventLog(str(log_path), "r")
-    except OSError as exc:
-        raise UserError(f"{log_path}: cannot open as an LCM log: {exc}") from None
-    read = 0
-    try:
-        for event in events:
-            read += 1
-            yield event
-    except (OSError, ValueError) as exc:  # a truncated tail: what came before is kept
-        if read == 0:
-            raise UserError(f"{log_path}: not an LCM event log ({exc})") from None
-    finally:
-        events.close()
-    if read == 0:
-        raise UserError(f"{log_path}: no LCM events (empty, or not an LCM event log)")
-
-
 def export_mcap(log_path: Path, out_path: Path, params: ModelParams | None = None) -> ExportSummary:
     """Write `out_path` (MCAP, zstd chunks) from the LCM log at `log_path`."""
     params = params or ModelParams()
@@ -344,7 +324,7 @@ def _write(log_path: Path, out_path: Path, params: ModelParams, summary: ExportS
                 channel_ids[topic] = writer.register_channel(topic, "json", schema_ids[name])
             return channel_ids[topic]
 
-        for event in _events(log_path):
+        for event in iter_events(log_path):
             svc = SERVICES.get(event.channel)
             if svc is None:
                 summary.skipped_events += 1

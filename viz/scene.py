@@ -19,6 +19,12 @@ from perception.scan_matching import scan_to_points
 
 RGB = tuple[int, int, int]
 
+#: Every channel a view of the run draws (what a live view subscribes to).
+DRAWN_CHANNELS = (
+    "map", "hybrid_state", "human_state", "lidar_scan", "depth_image", "global_path",
+    "local_plan", "leash_tension", "sim_ground_truth", "guide_goal",
+)  # fmt: skip
+
 #: Colours (sRGB, 0-255) shared by every view of a run.
 ROBOT: RGB = (30, 110, 255)
 PERSON: RGB = (255, 150, 20)
