@@ -128,7 +128,11 @@ def _live(view, lcm_url: str, stop: _Stop) -> None:
     for channel in DRAWN_CHANNELS:
         lc.subscribe(channel, on_message)
     while not stop.requested:
-        lc.handle_timeout(200)
+        try:
+            lc.handle_timeout(200)
+        except OSError:  # interrupted by the signal that stops the view
+            if not stop.requested:
+                raise
 
 
 def main(argv: Sequence[str] | None) -> int:
