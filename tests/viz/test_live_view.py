@@ -22,9 +22,9 @@ from core.runtime_lockstep import LockstepRuntime
 from core.scenario import Scenario
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from tests.conftest import SCENARIOS, private_lcm_url
-from tests.viz.chromium import Chromium, chromium_path
 from tests.viz.conftest import SHORT_RUN_S
 from viz import scene
+from viz.headless_browser import Chromium, chromium_path
 
 pytestmark = [
     pytest.mark.slow,

@@ -1,6 +1,7 @@
 """Headless Chromium (Debian's `chromium` package) driven over the DevTools protocol on a pipe
-(`--remote-debugging-pipe`: JSON messages separated by NUL on fds 3 and 4), so a test can load
-a page, wait for it in real time and take screenshots with nothing but the standard library."""
+(`--remote-debugging-pipe`: JSON messages separated by NUL on fds 3 and 4), the view's test
+loads the page and takes screenshots with it, and `bench.control --view browser` keeps a page
+open while it measures; nothing but the standard library."""
 
 from __future__ import annotations
 
