@@ -7,6 +7,9 @@ arrive at every phase of control's tick), perception publishing the hybrid state
 robot's state estimator at 500 Hz (or, with `--with-sim`, the real sim process publishing
 `state_estimator` and all its sensors, driven by control's commands). `--scheduling both` runs
 control once under the default scheduler and once under SCHED_FIFO (`chrt -f 20`), side by side.
+`--view on` also runs the live view (`apps.view --live`, issue 16) on the bench's bus, `--view
+browser` adds a headless Chromium showing its page, `--view compare` measures off, on and browser
+in turn: the view must not slow control.
 
 The targeted figures are control's own, from its last heartbeat (its tick period on its own
 clock over its last `stats_window_s` = 60 s, and plan arrival in its handler to the first tick
@@ -14,6 +17,7 @@ that uses it). The rows "seen here" are measured by this process from every `vel
 and add LCM transport, datagrams this process lost and its own scheduling delays.
 
     python -m bench.control [--duration 60] [--with-sim] [--scheduling normal|fifo|both]
+                            [--view off|on|browser|compare]
 
 Targets: p99 jitter <= 2 ms, plan-to-command latency <= 10 ms.
 """
@@ -21,6 +25,7 @@ Targets: p99 jitter <= 2 ms, plan-to-command latency <= 10 ms.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import heapq
 import json
 import math
@@ -29,6 +34,7 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -138,8 +144,38 @@ def _spawn(app: str, url: str, prefix: list[str] | None = None) -> subprocess.Po
     return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
+VIEWS = ("off", "on", "browser")
+
+
+@contextlib.contextmanager
+def _view(mode: str, url: str, workdir: Path):
+    """The live view (and a browser on its page) for the length of a run; nothing when off."""
+    if mode == "off":
+        yield
+        return
+    from apps.view import start_view_process, stop_view_process
+    from viz.headless_browser import Chromium
+
+    proc, page = start_view_process(url, SCENARIO, workdir / "view.log")
+    try:
+        if mode == "browser":
+            with Chromium(workdir / "browser-profile") as browser:
+                browser.open(page)
+                yield
+        else:
+            yield
+    finally:
+        stop_view_process(proc)
+
+
 def run(
-    duration_s: float, *, with_sim: bool, state_estimator_hz: float, seed: int, scheduling: str
+    duration_s: float,
+    *,
+    with_sim: bool,
+    state_estimator_hz: float,
+    seed: int,
+    scheduling: str,
+    view: str = "off",
 ) -> dict:
     url = lcm_url(port=20000 + (os.getpid() * 4 + 3) % 40000, ttl=0)
     lc = lcm.LCM(url)
@@ -157,24 +193,12 @@ def run(
     procs = {"control": _spawn("apps.control", url, SCHEDULING[scheduling])}
     if with_sim:
         procs["sim"] = _spawn("apps.sim", url)
+    workdir = Path(tempfile.mkdtemp(prefix="bench-control-"))
     try:
-        deadline = time.monotonic() + 60.0  # imports (casadi) are slow on a loaded machine
-        while not commands and time.monotonic() < deadline:
-            lc.handle_timeout(100)
-        if not commands:
-            raise SystemExit("control never published a command")
-        se_hz = None if with_sim else state_estimator_hz  # with the sim, the sim publishes it
-        peers = FakePeers(lc, state_estimator_hz=se_hz, seed=seed)
-        commands.clear()
-        cpu0, t0 = _cpu_seconds(procs["control"].pid), time.monotonic()
-        fd = lc.fileno()
-        while time.monotonic() - t0 < duration_s:
-            readable, _, _ = select.select([fd], [], [], peers.due_in())
-            if readable:
-                lc.handle()
-            peers.publish_due()
-        cpu = _cpu_seconds(procs["control"].pid) - cpu0
-        wall = time.monotonic() - t0
+        with _view(view, url, workdir):
+            cpu, wall, peers = _measure(
+                lc, procs, commands, duration_s, state_estimator_hz, with_sim=with_sim, seed=seed
+            )
     finally:
         for p in procs.values():
             if p.poll() is None:
@@ -190,6 +214,38 @@ def run(
     if failed:
         raise SystemExit(f"a process failed: {failed}")
     return _figures(commands, peers.plan_sent_utime, statuses, cpu / wall)
+
+
+def _measure(
+    lc: lcm.LCM,
+    procs: dict[str, subprocess.Popen],
+    commands: list,
+    duration_s: float,
+    state_estimator_hz: float,
+    *,
+    with_sim: bool,
+    seed: int,
+) -> tuple[float, float, FakePeers]:
+    """Publish the fake peers' messages for `duration_s` once control is up; control's CPU
+    seconds, the wall time and the peers."""
+    deadline = time.monotonic() + 60.0  # imports (casadi) are slow on a loaded machine
+    while not commands and time.monotonic() < deadline:
+        lc.handle_timeout(100)
+    if not commands:
+        raise SystemExit("control never published a command")
+    se_hz = None if with_sim else state_estimator_hz  # with the sim, the sim publishes it
+    peers = FakePeers(lc, state_estimator_hz=se_hz, seed=seed)
+    commands.clear()
+    cpu0, t0 = _cpu_seconds(procs["control"].pid), time.monotonic()
+    fd = lc.fileno()
+    while time.monotonic() - t0 < duration_s:
+        readable, _, _ = select.select([fd], [], [], peers.due_in())
+        if readable:
+            lc.handle()
+        peers.publish_due()
+    cpu = _cpu_seconds(procs["control"].pid) - cpu0
+    wall = time.monotonic() - t0
+    return cpu, wall, peers
 
 
 def _figures(
@@ -277,34 +333,46 @@ def main() -> int:
         default="normal",
         help="control under the default scheduler, under SCHED_FIFO (chrt, as on a robot), or both",
     )
+    ap.add_argument(
+        "--view",
+        choices=(*VIEWS, "compare"),
+        default="off",
+        help="also run the live view (on), with a headless browser on its page (browser), or "
+        "measure off, on and browser in turn (compare)",
+    )
     args = ap.parse_args()
     if args.duration <= 0:
         ap.error("--duration must be positive")
     peers = "the sim process + fake planner/perception" if args.with_sim else "fake peers"
     names = list(SCHEDULING) if args.scheduling == "both" else [args.scheduling]
     results, rows, notes = {}, [], []
+    views = list(VIEWS) if args.view == "compare" else [args.view]
     for name in names:
-        res = run(
-            args.duration,
-            with_sim=args.with_sim,
-            state_estimator_hz=args.state_estimator_hz,
-            seed=args.seed,
-            scheduling=name,
-        )
-        results[name] = res
-        rows += _rows(name, res)
-        own = res["control_status"]["tick_period"] or {}
-        notes.append(
-            f"{name}: {own.get('n', 0)} ticks, {own.get('late', 0)} late (>15 ms) on control's "
-            f"clock; {res['commands_received']} of {res['ticks_expected']} commands heard here; "
-            f"control CPU {100 * res['control_cpu_fraction']:.0f} %"
-        )
+        for view in views:
+            label = name if views == ["off"] else f"{name}, view {view}"
+            res = run(
+                args.duration,
+                with_sim=args.with_sim,
+                state_estimator_hz=args.state_estimator_hz,
+                seed=args.seed,
+                scheduling=name,
+                view=view,
+            )
+            results[label] = res
+            rows += _rows(label, res)
+            own = res["control_status"]["tick_period"] or {}
+            notes.append(
+                f"{label}: {own.get('n', 0)} ticks, {own.get('late', 0)} late (>15 ms) on "
+                f"control's clock; {res['commands_received']} of {res['ticks_expected']} commands "
+                f"heard here; control CPU {100 * res['control_cpu_fraction']:.0f} %"
+            )
     print_table(f"control process, {args.duration:g} s each, with {peers}", rows, list(rows[0]))
     print("; ".join(notes))
     write_json(
-        "control",
+        "control" if args.view == "off" else "control_view",
         {
             "duration_s": args.duration,
+            "view": args.view,
             "peers": peers,
             "state_estimator_hz": None if args.with_sim else args.state_estimator_hz,
             "plan_rate_hz": 10.0,

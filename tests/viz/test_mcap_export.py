@@ -158,8 +158,9 @@ def test_cli_writes_beside_the_log_and_rejects_a_non_log(short_log, tmp_path):
     assert done.stdout.strip().splitlines()[-1] == str(tmp_path / "run.mcap")
     bad = tmp_path / "notes.txt"
     bad.write_text("not a log\n")
-    done = subprocess.run([sys.executable, "-m", "apps.export_mcap", str(bad)],
+    out = tmp_path / "bad.mcap"
+    done = subprocess.run([sys.executable, "-m", "apps.export_mcap", str(bad), "--out", str(out)],
                           cwd=ROOT, capture_output=True, text=True, timeout=60)  # fmt: skip
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1 and "error:" in done.stderr
-    assert not (tmp_path / "run.mcap").with_name("notes.mcap").exists()
+    assert not out.exists()  # no half-written file left behind
