@@ -141,8 +141,14 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument("--live", action="store_true", help="subscribe to a running stack instead")
     ap.add_argument("--lcm-url", default=DEFAULT_LCM_URL, help="LCM URL for --live [%(default)s]")
     ap.add_argument("--scenario", help="scenario YAML: footprint sizes and the map (optional)")
-    ap.add_argument("--web-port", type=int, default=WEB_PORT, help="page port [%(default)s]")
-    ap.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="data port [%(default)s]")
+    ap.add_argument(
+        "--web-port",
+        type=int,
+        default=WEB_PORT,
+        help="page port, another if it is taken [%(default)s]",
+    )
+    ap.add_argument("--grpc-port", type=int, default=GRPC_PORT,
+                    help="data port, another if it is taken [%(default)s]")  # fmt: skip
     args = ap.parse_args(argv)
     if args.live == (args.run is not None):
         raise UserError("give either a run folder / log to replay, or --live")
@@ -156,7 +162,7 @@ def main(argv: Sequence[str] | None) -> int:
     if args.live:
         os.nice(VIEW_NICENESS)  # before the SDK starts its threads, so they inherit it
     stop = _Stop()
-    view = _serve(params, grid, args.web_port, args.grpc_port)
+    view = _serve(params, grid, free_port(args.web_port), free_port(args.grpc_port))
     if log_path is not None:
         n = _replay(view, log_path)
         print(f"replayed {n} messages of {log_path}; Ctrl-C closes the view", flush=True)
