@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -127,12 +128,11 @@ def _live(view, lcm_url: str, stop: _Stop) -> None:
 
     for channel in DRAWN_CHANNELS:
         lc.subscribe(channel, on_message)
-    while not stop.requested:
-        try:
-            lc.handle_timeout(200)
-        except OSError:  # interrupted by the signal that stops the view
-            if not stop.requested:
-                raise
+    fd = lc.fileno()
+    while not stop.requested:  # select resumes after a signal's handler ran (PEP 475)
+        readable, _, _ = select.select([fd], [], [], 0.2)
+        if readable:
+            lc.handle()
 
 
 def main(argv: Sequence[str] | None) -> int:
