@@ -11,6 +11,7 @@ up until Ctrl-C.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import select
 import signal
@@ -40,6 +41,7 @@ WEB_PORT, GRPC_PORT = 9090, 9876  # Rerun's own defaults
 VIEW_NICENESS = 10
 READY_TIMEOUT_S = 90.0  # importing the SDK and starting its servers, on a loaded machine
 SERVER_MEMORY = "2GiB"  # what the page's server keeps for a browser that connects late
+PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 
 
 def free_port(preferred: int) -> int:
@@ -186,6 +188,7 @@ def start_view_process(
         [sys.executable, "-m", "apps.view", "--live", "--lcm-url", lcm_url,
          "--scenario", str(scenario_path), "--web-port", str(web), "--grpc-port", str(grpc)],
         stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+        preexec_fn=_die_with_parent if sys.platform == "linux" else None,
     )  # fmt: skip
     deadline = time.monotonic() + READY_TIMEOUT_S
     while time.monotonic() < deadline and proc.poll() is None:
@@ -204,6 +207,13 @@ def forward_lockstep(runtime: LockstepRuntime, lcm_url: str) -> None:
     lc = lcm.LCM(lcm_url)
     for channel in DRAWN_CHANNELS:
         runtime.listen(channel, lc.publish)
+
+
+def _die_with_parent() -> None:
+    """In the view's child process: the kernel sends it SIGTERM when its launcher dies, however
+    the launcher dies (Linux `PR_SET_PDEATHSIG`), so no view outlives its run."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def stop_view_process(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
