@@ -30,11 +30,13 @@ import lcm
 import yaml
 
 from apps.bus_claim import claim_bus
+from apps.export_mcap import MCAP_NAME
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
 from apps.supervisor import Supervisor
+from apps.view import keep_view_open, start_view_process, stop_view_process
 from core.cli import UserError, parser, run_main
 from core.config import load_yaml
 from core.lcm_tools import DEFAULT_LCM_URL
@@ -46,6 +48,7 @@ from drivers.config import Hardware
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from viz.mcap_export import export_mcap
 
 DISPLAY_RATE_HZ = 1.0
 WATCH_RATE_HZ = 200.0  # exits are seen within 5 ms, so the hold reaches control at once
@@ -209,6 +212,8 @@ def main(argv: Sequence[str] | None) -> int:
     ap.add_argument(
         "--timeout", type=float, default=None, help="override the scenario's timeout [s]"
     )
+    ap.add_argument("--view", action="store_true", help="watch the run in a browser (apps.view)")
+    ap.add_argument("--mcap", action="store_true", help="also write run.mcap (apps.export_mcap)")
     args = ap.parse_args(argv)
     scenario = Scenario.load(args.scenario)
     validate_sections(scenario)
@@ -247,7 +252,11 @@ def main(argv: Sequence[str] | None) -> int:
         return opts
 
     supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event)
+    view = None  # (process, page URL): not a child of the stack, which never waits for it
     try:
+        if args.view:
+            view = start_view_process(args.lcm_url, scenario.path, run_dir / "view.log")
+            print(f"view: {view[1]}", flush=True)
         for spec in PROCESSES:
             if spec.should_run(opts):
                 supervisor.start(spec, opts)
@@ -266,6 +275,8 @@ def main(argv: Sequence[str] | None) -> int:
                 time.sleep(FINAL_ESTOP_WAIT_S)
         finally:
             supervisor.stop_all()
+            if view is not None and sys.exc_info()[0] is not None:  # failing: no view left
+                stop_view_process(view[0])
     print()
     outcome = (node.outcome if node is not None else None) or "interrupted"
     reason = (node.outcome_reason if node is not None else "") or "stopped by the user"
@@ -274,6 +285,8 @@ def main(argv: Sequence[str] | None) -> int:
     if not log_path.exists():
         print(f"no log was recorded (see {run_dir}/logger.log)", file=sys.stderr)
         print(run_dir)
+        if view is not None:
+            stop_view_process(view[0])
         return 1
     run_info = {
         "outcome": outcome,
@@ -284,9 +297,13 @@ def main(argv: Sequence[str] | None) -> int:
     }
     grid = OccupancyGrid.load(scenario.map_path)
     metrics = write_report(log_path, run_dir, scenario.model, grid, run_info)
+    if args.mcap:
+        print(f"mcap: {export_mcap(log_path, run_dir / MCAP_NAME, scenario.model).out}")
     for line in summary_lines(metrics):
         print(line)
-    print(run_dir)
+    print(run_dir, flush=True)
+    if view is not None:
+        keep_view_open(*view)
     return 0 if outcome == "success" and metrics.get("success") else 1
 
 
