@@ -11,12 +11,10 @@ from pathlib import Path
 
 import lcm
 import pytest
-from ompl import util as ou
 
 from apps.run_lockstep import run_mission
 from core.scenario import Scenario
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
-from planning.global_planner import OMPL_SEED
 from tests.conftest import SCENARIOS
 
 pytestmark = pytest.mark.slow
@@ -27,11 +25,6 @@ TIMING_KEYS = ("local_solve_time_ms", "wall_time_s", "realtime_factor")
 
 def _mission(tmp: Path) -> tuple[dict, list[bytes], list[bytes]]:
     """metrics.json without its wall-clock figures, and the ground truth and plan streams."""
-    # Still depends on OMPL: the global planner's RNG is process-global and its search and
-    # shortcut are bounded by wall-clock time. Reseeding here keeps the first in line; the
-    # time limits are never reached on this open room. Drop this when the global planner
-    # no longer uses OMPL's global RNG or wall-clock limits in lockstep.
-    ou.RNG.setSeed(OMPL_SEED)
     tmp.mkdir()
     scenario = Scenario.load(SCENARIOS / "open_room")
     result = run_mission(scenario, 3, tmp)
