@@ -39,6 +39,8 @@ pytestmark = [
 ]
 
 SCENARIO = SCENARIOS / "open_room" / "scenario.yaml"
+MOVED_M = 0.5  # the run lasts until the robot is this far from its start [m]
+MAX_RUN_S = 30.0  # simulated
 SETTLE_TIMEOUT_S = 120.0  # for the page to show the end of the run, on a loaded machine
 COLOUR_TOLERANCE = 40  # per channel, for anti-aliasing and blending
 
@@ -82,9 +84,19 @@ def test_the_page_shows_the_map_and_the_robot_during_a_lockstep_run(tmp_path):
             last: dict[str, hybrid_state_lcmt] = {}
             rt.listen("hybrid_state", lambda _, d: last.update(q=hybrid_state_lcmt.decode(d)))
             forward_lockstep(rt, lcm_url)
+            start = scenario.start
+
+            def moved() -> bool:
+                q = last.get("q")
+                return q is not None and np.hypot(q.x - start.x, q.y - start.y) >= MOVED_M
+
             rt.run_for(SHORT_RUN_S)
+            while not moved() and rt.now_utime() < MAX_RUN_S * 1e6:
+                rt.run_for(1.0)
             rt.stop()
             final = last["q"]
+            # the stack's part: only a robot that moved shows the page follows the run
+            assert moved(), f"the robot did not move in {MAX_RUN_S} s (stack, not view)"
             deadline = time.monotonic() + SETTLE_TIMEOUT_S
             while True:
                 shot = browser.screenshot(tmp_path / "view.png")
