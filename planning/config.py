@@ -1,5 +1,6 @@
 """Configuration of the planning process (DESIGN section 4): the local MPC (both formulations),
-the obstacle selection for its constraints, the safe stop plan and the node's own timing.
+the obstacle selection for its constraints, the safe stop plan, the no-progress detector and
+the node's own timing.
 
 Read with `scenario.section("planning", PlanningConfig)`; every field has units and a default.
 The global planner's own section (`planning.global_planner` in a scenario) is its
@@ -27,6 +28,12 @@ class MpcWeights:
     s_force: float = 0.005  # S_F [1/N]
     s_slack: float = 0.2  # S_l, per metre of slack leash per knot [1/m]
     s_dforce: float = 1e-4  # S_dF [1/N^2]
+    # Robot position vs the global plan's, at every knot k = 1..N-1 (the time-parameterised
+    # reference; q_terminal weighs knot N) [1/m^2]. Off: with 2.0 the robot cut the corner
+    # before paper_doorway's side door, its slack phase began 0.36 m early and the person
+    # could not be pulled through (stalled to the timeout with and without the input-rate
+    # bounds; 38.5 s to the goal with 0; bench.local_planning measures both).
+    track: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -37,32 +44,39 @@ class ObstacleConfig:
     search_radius: float = 2.0  # consider cells within this of the predicted path [m]
     spacing: float = 0.3  # chosen circles are at least this far apart [m]
     margin: float = 0.05  # d, clearance beyond both radii [m]
+    # Exact penalty on the soft constraints' slack (per metre, per knot): far above the
+    # constraints' multipliers, so no slack is used while a clear plan exists; a plan using
+    # more slack than `margin` touches an obstacle and is rejected [1/m]
+    penalty: float = 500.0
 
 
 @dataclass(frozen=True)
 class LocalMpcConfig:
-    """Horizon, solver budget and weights shared by both formulations."""
+    """Horizon, solver budget and weights shared by both formulations. Budgets are iteration
+    counts; the `*deadline_s` wall-clock limits apply in real-time (multi-process) mode only."""
 
     knots: int = 15  # N intervals (dt = horizon / N) [-]
     horizon_s: float = 2.5  # nominal horizon; the fixed one when free_final_time is off [s]
     min_horizon_s: float = 1.0  # free final time bounds [s]
     max_horizon_s: float = 4.0  # [s]
     free_final_time: bool = False  # fast formulation only; the paper's is always free
-    lookahead_speed: float = 0.6  # q_target is this speed x horizon ahead on the path [m/s]
+    # A global plan without time stamps is followed at this speed along its arc length [m/s]
+    reference_speed: float = 0.6
     jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
-    # A cold start (first solve, or after a failure) needs more: 43 iterations were measured
-    # from a slack pair short of its goal, where a 30-iteration cap failed forever. A late cold
+    # A cold start (first solve, or after a failure) needs more: with the input-rate bounds,
+    # 37 iterations from a slack pair short of its goal and 64 to back a taut robot up
+    # toward its person were measured (a 30-iteration cap once failed forever). A late cold
     # solve is not published but warm-starts the next one, so it gets its own time budget.
-    # On bench.local_planning, caps of 30 / 60 / 120 gave p95 22.4 / 23.4 / 27.4 ms: the
-    # route's randomness dominates; 60 covers the 43 with margin.
-    cold_max_iterations: int = 60  # [-]
+    cold_max_iterations: int = 100  # [-]
     cold_deadline_s: float = 0.15  # [s]
     defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
-    deadline_s: float = 0.08  # a solve slower than this is late: safe plan [s]
-    paper_max_iterations: int = 300  # the paper-faithful formulation's budget [-]
-    paper_deadline_s: float = 5.0  # [s]
+    deadline_s: float = 0.08  # real time only: a slower solve is late, safe plan [s]
+    # The paper-faithful formulation (bonmin branch and bound over the modes): its budgets
+    paper_max_iterations: int = 3000  # IPOPT iterations per node (300 left roots unsolved) [-]
+    paper_node_limit: int = 200  # branch-and-bound nodes [-]
+    paper_deadline_s: float = 5.0  # real time only [s]
     weights: MpcWeights = field(default_factory=MpcWeights)
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
 
@@ -84,6 +98,27 @@ class SafePlanConfig:
 
 
 @dataclass(frozen=True)
+class ProgressConfig:
+    """The no-progress detector and the recoveries it triggers (planning/progress.py)."""
+
+    window_s: float = 10.0  # progress is judged over this long [s]
+    min_advance_m: float = 0.1  # less than this along the plan in window_s is a stall [m]
+    back_m: float = 1.0  # the person is projected onto the plan from this far behind ...
+    ahead_m: float = 2.0  # ... to this far ahead of the progress so far [m]
+    avoid_radius: float = 0.5  # radius of a blocked place the next route must avoid [m]
+    avoid_ahead_m: float = 1.0  # the blocked place: this far ahead of the person on the plan [m]
+    max_avoid: int = 3  # blocked places remembered per goal (the oldest is forgotten) [-]
+
+    def __post_init__(self) -> None:
+        if self.window_s <= 0.0 or self.min_advance_m <= 0.0:
+            raise ValueError("window_s and min_advance_m must be positive")
+        if self.avoid_ahead_m <= self.avoid_radius or self.max_avoid < 0:
+            raise ValueError(
+                "need avoid_ahead_m > avoid_radius (the pair is not in it), max_avoid >= 0"
+            )
+
+
+@dataclass(frozen=True)
 class PlanningConfig:
     """The planning node: formulation, rates, staleness and replanning thresholds."""
 
@@ -97,6 +132,7 @@ class PlanningConfig:
     replan_distance: float = 0.8  # replan the global path when the robot strays this far [m]
     local: LocalMpcConfig = field(default_factory=LocalMpcConfig)
     safe: SafePlanConfig = field(default_factory=SafePlanConfig)
+    progress: ProgressConfig = field(default_factory=ProgressConfig)
     global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
 
     def __post_init__(self) -> None:

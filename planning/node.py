@@ -2,12 +2,22 @@
 and the 10 Hz local plan out.
 
 Each `plan` tick takes the newest hybrid state and, in this order, publishes a safe stop plan
-(status 1, with the reason) when there is no valid, fresh, finite state, no map or no goal;
-a goal-reached plan (status 2, zero inputs) when the person is within the goal's tolerance;
-a stop with status 3 when no global path exists; and otherwise the local MPC's plan (which
-is itself a safe stop when its solve failed or was late). The global path is replanned when
-the goal or the map changes or the robot strays from the path, and re-published at 1 Hz.
-The plan's utime is the hybrid state's; its knot times are relative to it.
+(SAFE_STOP, with the reason) when there is no valid, fresh, finite state, no map or no goal;
+a goal-reached plan (GOAL_REACHED, zero inputs) when the person is within the goal's
+tolerance; a stop with UNREACHABLE (and the global planner's reason) when the goal cannot be
+reached at all, or with NO_PATH while a global path is missing for a reason that may pass
+(retried every GLOBAL_RETRY_S); and otherwise the local MPC's plan (itself a safe stop when its
+solve failed or was late). The global path is replanned when the goal or the map changes or
+the robot strays from the path, and re-published at 1 Hz. The plan's utime is the hybrid
+state's; its knot times are relative to it.
+
+No stalls: while guiding, a `ProgressMonitor` watches the person's progress along the plan.
+When it stops (less than 0.1 m in 10 s by default) the node recovers instead of going on
+toggling: first it replans from the current state; if the pair stalls again, it marks the
+place ahead of the person as blocked (an `avoid` disc) and plans another route (dropping the
+marks again when no route avoids them). Each recovery is logged in the heartbeat's detail
+and counted in metrics.json. A goal the planner had to relax (another heading) is said there
+too, as `plan_note` (GlobalPath.note).
 """
 
 from __future__ import annotations
@@ -17,6 +27,7 @@ from collections import deque
 
 import numpy as np
 
+from control.config import ControlConfig
 from core.model import TAUT, ModelParams, Q, person_position
 from core.node import Node, NodeState
 from core.occupancy_map import OccupancyGrid
@@ -27,19 +38,37 @@ from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
 from planning.config import PlanningConfig
-from planning.global_planner import GlobalPath, plan_global, robot_goal
+from planning.global_planner import GlobalPath, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
+from planning.progress import ProgressMonitor, Recovery
 from planning.safe_plan import (
     STATUS_GOAL_REACHED,
     STATUS_NO_PATH,
     STATUS_OK,
     STATUS_SAFE_STOP,
+    STATUS_UNREACHABLE,
     LocalPlanResult,
     safe_stop_plan,
 )
 
-GLOBAL_RETRY_S = 1.0  # a failed global plan is retried this often [s]
+GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
+MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
+
+
+#: Global planner statuses that are final for a goal and a map (retrying cannot help); any
+#: other failure (no route found within the search budget, a start in collision) is retried.
+DEFINITE_FAILURES = (
+    global_path_lcmt.GOAL_IN_COLLISION,
+    global_path_lcmt.GOAL_OFF_MAP,
+    global_path_lcmt.NO_PASSAGE,
+)
+
+
+def person_goal(msg: guide_goal_lcmt) -> PersonGoal:
+    """The PersonGoal a `guide_goal_lcmt` asks for (has_theta false: any heading)."""
+    theta = float(msg.theta) if msg.has_theta else None
+    return PersonGoal(float(msg.x), float(msg.y), float(msg.tolerance), theta)
 
 
 def local_plan_message(plan: LocalPlanResult, utime: int, plan_id: int) -> local_plan_lcmt:
@@ -64,29 +93,41 @@ class PlanningNode(Node):
     main_task = "plan"
 
     def __init__(
-        self, params: ModelParams, cfg: PlanningConfig, *, grid: OccupancyGrid | None = None
+        self,
+        params: ModelParams,
+        cfg: PlanningConfig,
+        *,
+        grid: OccupancyGrid | None = None,
+        control: ControlConfig | None = None,
     ):
         super().__init__("planning")
         self.params = params
         self.cfg = cfg
         planner_cls = FastLocalPlanner if cfg.formulation == "fast" else PaperLocalPlanner
-        self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe)
+        # control's acceleration limits bound the plan's input rates: what it checks is run
+        self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe, control)
         self.grid = grid
         self._grid_key: tuple | None = None
         self.state_msg: hybrid_state_lcmt | None = None
-        self.goal: guide_goal_lcmt | None = None
+        self.goal: PersonGoal | None = None
+        self.goal_id = 0
         self.path: GlobalPath | None = None
         self._path_goal: tuple | None = None
         self._path_utime = 0
-        self._path_attempt_utime: int | None = None
         self._path_msg: global_path_lcmt | None = None
+        self.plan_note = ""  # what the planner relaxed to plan (GlobalPath.note), "" if nothing
+        self.unreachable = ""  # why the current goal cannot be reached, "" while it may be
         self.last_plan: LocalPlanResult | None = None
         self._last_plan_utime = 0
         self.plan_id = 0
         self.replans = 0
-        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0}
+        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0, "unreachable": 0}
         self.solve_times: deque[float] = deque(maxlen=200)
         self.last_reason = ""
+        self.progress = ProgressMonitor(cfg.progress)
+        self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
+        self.recoveries: list[Recovery] = []
+        self._stalls_in_a_row = 0
         self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True)
         self.subscribe("guide_goal", self.on_goal)
         self.subscribe("map", self.on_map)
@@ -96,14 +137,19 @@ class PlanningNode(Node):
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, seed: int) -> PlanningNode:
         del seed  # planning is deterministic (OMPL's RNG is seeded by the global planner)
-        return cls(scenario.model, scenario.section("planning", PlanningConfig))
+        return cls(
+            scenario.model,
+            scenario.section("planning", PlanningConfig),
+            control=scenario.section("control", ControlConfig),
+        )
 
     # --- inputs --------------------------------------------------------------------------
     def on_state(self, msg: hybrid_state_lcmt) -> None:
         self.state_msg = msg
 
     def on_goal(self, msg: guide_goal_lcmt) -> None:
-        self.goal = msg if msg.valid else None
+        self.goal = person_goal(msg) if msg.valid else None
+        self.goal_id = msg.goal_id
 
     def on_map(self, msg: occupancy_grid_lcmt) -> None:
         if not msg.valid:
@@ -119,7 +165,8 @@ class PlanningNode(Node):
         if key != self._grid_key:
             self.grid = OccupancyGrid.from_lcm(msg)
             self._grid_key = key
-            self.path = None  # a new map invalidates the path
+            self.path = None  # a new map invalidates the path, and may make the goal reachable
+            self.unreachable = ""
 
     # --- the 10 Hz loop --------------------------------------------------------------------
     def plan(self) -> None:
@@ -146,12 +193,27 @@ class PlanningNode(Node):
             self._publish(plan, utime)
             return
         self._update_path(q, now)
+        if self.unreachable:
+            self._publish(
+                self._stop(q, mode, self.unreachable, now, status=STATUS_UNREACHABLE), utime
+            )
+            return
         if self.path is None or not self.path.ok:
             why = "no global path" if self.path is None else f"no global path: {self.path.reason}"
             self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
             return
+        self._watch_progress(q, utime * 1e-6, now)
+        assert self.path is not None
         plan = self.planner.solve(
-            q, mode, self.path.waypoints, self.path.modes, self.grid, t_now=utime * 1e-6
+            q,
+            mode,
+            self.path.waypoints,
+            self.path.modes,
+            self.grid,
+            t_now=utime * 1e-6,
+            times=getattr(self.path, "times", None),  # GlobalPath.times: the global rework
+            u_now=self._input_now(utime),
+            realtime=self.realtime,
         )
         self.solve_times.append(plan.solve_time_ms)
         self._publish(plan, utime)
@@ -189,14 +251,18 @@ class PlanningNode(Node):
     ) -> LocalPlanResult:
         """Decelerate from what the robot was last told to do."""
         self.planner.reset()  # the robot stops: the last solution must not warm-start
-        u_now = np.zeros(3)
-        if self.last_plan is not None:
-            u_now = self.last_plan.input_at((now - self._last_plan_utime) * 1e-6)
+        u_now = self._input_now(now)
         return safe_stop_plan(q, mode, u_now, self.params, self.cfg.safe, reason, status=status)
+
+    def _input_now(self, utime: int) -> np.ndarray:
+        """The input the last published plan holds at `utime` (zeros before any plan)."""
+        if self.last_plan is None:
+            return np.zeros(3)
+        return self.last_plan.input_at((utime - self._last_plan_utime) * 1e-6)
 
     def _publish(self, plan: LocalPlanResult, utime: int) -> None:
         self.plan_id += 1
-        self.counts[("ok", "safe_stop", "goal_reached", "no_path")[plan.status]] += 1
+        self.counts[("ok", "safe_stop", "goal_reached", "no_path", "unreachable")[plan.status]] += 1
         if plan.status != STATUS_OK:
             self.last_reason = plan.reason
         self.last_plan, self._last_plan_utime = plan, utime
@@ -205,23 +271,88 @@ class PlanningNode(Node):
     # --- global path -----------------------------------------------------------------------
     def _update_path(self, q: np.ndarray, now: int) -> None:
         assert self.goal is not None and self.grid is not None
-        goal_key = (self.goal.goal_id, self.goal.x, self.goal.y, self.goal.theta)
-        if not self._needs_global_plan(q, goal_key, now):
-            return
-        goal_q = robot_goal(self.goal.x, self.goal.y, self.goal.theta, self.params)
-        self.path = plan_global(self.grid, q, goal_q, self.params, self.cfg.global_planner)
+        goal_key = (self.goal_id, self.goal)
+        if goal_key != self._path_goal:
+            self.avoid.clear()  # blocked places belong to the goal they were found on
+            self._stalls_in_a_row = 0
+            self.unreachable = ""
+        if self._needs_global_plan(q, goal_key, now):
+            # A new plan for the same goal continues the progress window (a pair that strays
+            # and replans again and again in one place is stalled too).
+            self._plan_path(q, now, goal_key, keep_window=goal_key == self._path_goal)
+
+    def _plan_path(self, q: np.ndarray, now: int, goal_key: tuple, *, keep_window: bool) -> None:
+        """Plan from q; a plan around blocked places that fails is retried without them, and
+        only a definite failure without them makes the goal unreachable."""
+        assert self.goal is not None and self.grid is not None
+        cfg = self.cfg.global_planner
+        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid)
+        if not path.ok and self.avoid:
+            self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
+                                   f"{path.reason}; planning without them", now)  # fmt: skip
+            self.avoid.clear()
+            path = plan_global(self.grid, q, self.goal, self.params, cfg)
+        self.path, self.plan_note = path, path.note
+        self.unreachable = (
+            f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""
+        )
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
+        if path.ok:
+            self.progress.reset(self._person_path(path), keep_window=keep_window)
         self._path_msg = self._path_message(now)
         self.publish("global_path", self._path_msg)
 
     def _needs_global_plan(self, q: np.ndarray, goal_key: tuple, now: int) -> bool:
         if self.path is None or goal_key != self._path_goal:
             return True
+        if self.unreachable:
+            return False  # until the goal or the map changes
         if not self.path.ok:
             return now - self._path_utime >= GLOBAL_RETRY_S * 1e6
         return self._distance_to_path(q) > self.cfg.replan_distance
+
+    @staticmethod
+    def _person_path(path: GlobalPath) -> np.ndarray:
+        xh, yh = person_position(Q(*path.waypoints.T))
+        return np.column_stack([xh, yh])
+
+    # --- no stalls ---------------------------------------------------------------------------
+    def _watch_progress(self, q: np.ndarray, t: float, now: int) -> None:
+        """Feed the progress monitor; on a stall, recover: replan from here, and on a second
+        stall in a row also mark the place ahead as blocked (unless that place is the goal, or
+        already marked)."""
+        xh, yh = person_position(Q(*q))
+        mon = self.progress
+        mon.update(t, (float(xh), float(yh)))
+        if mon.best >= self.cfg.progress.min_advance_m:
+            self._stalls_in_a_row = 0  # this plan got the pair moving again
+        if not mon.stalled():
+            return
+        cfg = self.cfg.progress
+        stalled = (
+            f"person advanced {mon.advance_in_window():.2f} m along the plan in "
+            f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f})"
+        )
+        self._stalls_in_a_row += 1
+        x, y = mon.point_ahead((float(xh), float(yh)), cfg.avoid_ahead_m)
+        assert self.goal is not None
+        # The place ahead is no detour's business when it is the goal itself.
+        by_goal = (
+            math.hypot(x - self.goal.x, y - self.goal.y) <= cfg.avoid_radius + self.goal.tolerance
+        )
+        known = any(math.hypot(x - ax, y - ay) < ar for ax, ay, ar in self.avoid)
+        if self._stalls_in_a_row >= 2 and cfg.max_avoid > 0 and not by_goal and not known:
+            self.avoid = [*self.avoid, (x, y, cfg.avoid_radius)][-cfg.max_avoid :]
+            self._record("avoid", f"{stalled}; route around ({x:.2f}, {y:.2f})", now)
+        else:
+            self._record("replan", f"{stalled}; replanning from here", now)
+        assert self._path_goal is not None
+        self._plan_path(q, now, self._path_goal, keep_window=False)  # a fresh attempt
+
+    def _record(self, kind: str, reason: str, now: int) -> None:
+        self.recoveries.append(Recovery(round(now * 1e-6, 3), kind, reason))
 
     def _distance_to_path(self, q: np.ndarray) -> float:
         assert self.path is not None
@@ -231,11 +362,13 @@ class PlanningNode(Node):
         assert self.path is not None and self.goal is not None
         p = self.path
         msg = global_path_lcmt()
-        msg.utime, msg.goal_id, msg.status = now, self.goal.goal_id, p.status
-        msg.reason, msg.planner = p.reason[:200], p.planner
+        msg.utime, msg.goal_id, msg.status = now, self.goal_id, p.status
+        msg.reason, msg.planner, msg.note = p.reason[:200], p.planner, p.note[:200]
         msg.plan_time_ms, msg.length = p.plan_time_ms, p.length
+        msg.time_estimate_s = p.time_estimate_s if p.ok else 0.0
         msg.num_points = len(p.waypoints)
         msg.x, msg.y, msg.theta, msg.phi, msg.l = (p.waypoints[:, i].tolist() for i in range(5))
+        msg.t = p.times.tolist()
         msg.valid = p.ok
         return msg
 
@@ -249,6 +382,7 @@ class PlanningNode(Node):
         if self.last_plan is not None and self.last_plan.status in (
             STATUS_SAFE_STOP,
             STATUS_NO_PATH,
+            STATUS_UNREACHABLE,
         ):
             return NodeState.DEGRADED
         return NodeState.RUNNING
@@ -262,6 +396,12 @@ class PlanningNode(Node):
             **self.counts,
             "global_replans": self.replans,
             "global_status": None if self.path is None else self.path.status,
+            "global_reason": "" if self.path is None else self.path.reason,
+            "plan_note": self.plan_note,
+            "unreachable": self.unreachable,
+            "progress_m": self.progress.best,
+            "recovery_count": len(self.recoveries),
+            "recoveries": [r.as_dict() for r in self.recoveries[-MAX_RECOVERIES_SHOWN:]],
             "last_reason": self.last_reason,
         }
         if t.size:
