@@ -34,7 +34,7 @@ from core.occupancy_map import OccupancyGrid
 from core.runtime_lockstep import LockstepRuntime
 from core.scenario import Scenario
 from core.services import SERVICES
-from viz.scene import DRAWN_CHANNELS
+from viz.scene import DRAWN_CHANNELS, Thinning
 
 WEB_PORT, GRPC_PORT = 9090, 9876  # Rerun's own defaults
 #: The live view's nice value: the kernel gives the stack's processes the CPU first.
@@ -203,10 +203,18 @@ def start_view_process(
 
 def forward_lockstep(runtime: LockstepRuntime, lcm_url: str) -> None:
     """Publish what a lockstep run delivers on the drawn channels to real LCM, where a live view
-    listens. Only publishes: the run itself is unchanged (and stays deterministic)."""
+    listens, thinned as the view thins them (on the simulated clock): a run faster than real
+    time would otherwise overflow the view's socket with frames it never draws. Only
+    publishes: the run itself is unchanged (and stays deterministic)."""
     lc = lcm.LCM(lcm_url)
+    thinning = Thinning()
+
+    def forward(channel: str, data: bytes) -> None:
+        if thinning.due(channel, runtime.now_utime()):
+            lc.publish(channel, data)
+
     for channel in DRAWN_CHANNELS:
-        runtime.listen(channel, lc.publish)
+        runtime.listen(channel, forward)
 
 
 def _die_with_parent() -> None:

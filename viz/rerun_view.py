@@ -10,8 +10,8 @@ Foxglove app that draws it is not served offline (README, "Watching a run").
 
 The 2-D view shows the map frame with y up: Rerun's 2-D space has y down, so every map-frame
 point is drawn at (x, -y). Messages are placed on the timeline `time` at their own `utime`; the
-busiest channels are thinned on that same clock (MIN_INTERVAL_S), so a replay and a live run
-draw the same frames.
+busiest channels are thinned on that same clock (`viz.scene.Thinning`), so a replay and a live
+run draw the same frames.
 """
 
 from __future__ import annotations
@@ -26,13 +26,6 @@ from core.model import ModelParams
 from core.occupancy_map import OccupancyGrid
 from viz import scene
 
-#: A channel's messages closer than this to the last one drawn are skipped [s, message time].
-MIN_INTERVAL_S = {
-    "depth_image": 0.5,
-    "hybrid_state": 0.05,
-    "leash_tension": 0.02,
-    "sim_ground_truth": 0.1,
-}
 #: utimes above this are wall-clock (µs since 1970, a real run); below, a simulated clock.
 WALL_CLOCK_UTIME = 10**15
 SCAN_POINT_RADIUS = 0.03  # [m]
@@ -73,7 +66,7 @@ class RerunView:
     def __init__(self, recording: rr.RecordingStream, params: ModelParams | None = None) -> None:
         self.rec = recording
         self.params = params or ModelParams()
-        self._last_drawn: dict[str, int] = {}
+        self._thinning = scene.Thinning()
         self._pose: tuple[float, float, float] | None = None
         self._map_cells: bytes | None = None
         self.drawn = 0
@@ -97,7 +90,7 @@ class RerunView:
         """Draw one message; False when it was thinned out or is not drawn."""
         draw = getattr(self, f"_draw_{channel}", None)
         utime = int(getattr(msg, "utime", 0))
-        if draw is None or not self._due(channel, utime):
+        if draw is None or not self._thinning.due(channel, utime):
             return False
         if utime >= WALL_CLOCK_UTIME:
             self.rec.set_time("time", timestamp=utime * 1e-6)
@@ -105,14 +98,6 @@ class RerunView:
             self.rec.set_time("time", duration=utime * 1e-6)
         draw(msg)
         self.drawn += 1
-        return True
-
-    def _due(self, channel: str, utime: int) -> bool:
-        interval = MIN_INTERVAL_S.get(channel)
-        last = self._last_drawn.get(channel)
-        if interval is not None and last is not None and 0 <= utime - last < interval * 1e6:
-            return False
-        self._last_drawn[channel] = utime
         return True
 
     # --- channels -----------------------------------------------------------------------

@@ -25,6 +25,29 @@ DRAWN_CHANNELS = (
     "local_plan", "leash_tension", "sim_ground_truth", "guide_goal",
 )  # fmt: skip
 
+#: A channel's messages closer than this to the last one drawn are skipped [s, message time]:
+#: the view draws no faster, and a lockstep run forwards no faster to a live view.
+MIN_INTERVAL_S = {
+    "depth_image": 0.5, "hybrid_state": 0.05, "leash_tension": 0.02, "sim_ground_truth": 0.1,
+}  # fmt: skip
+
+
+class Thinning:
+    """Which messages of the busiest channels to draw, on the messages' own clock, so that a
+    replay and a live run draw the same frames."""
+
+    def __init__(self) -> None:
+        self._last: dict[str, int] = {}
+
+    def due(self, channel: str, utime: int) -> bool:
+        interval = MIN_INTERVAL_S.get(channel)
+        last = self._last.get(channel)
+        if interval is not None and last is not None and 0 <= utime - last < interval * 1e6:
+            return False
+        self._last[channel] = utime
+        return True
+
+
 #: Colours (sRGB, 0-255) shared by every view of a run.
 ROBOT: RGB = (30, 110, 255)
 PERSON: RGB = (255, 150, 20)

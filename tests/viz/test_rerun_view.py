@@ -9,7 +9,7 @@ import pytest
 
 from core.mission_log import iter_events
 from core.services import SERVICES
-from viz.scene import DRAWN_CHANNELS
+from viz.scene import DRAWN_CHANNELS, MIN_INTERVAL_S
 
 rr = pytest.importorskip(
     "rerun", reason="the `viewer` extra (rerun-sdk) is not installed: pip install -e '.[viewer]'"
@@ -17,7 +17,7 @@ rr = pytest.importorskip(
 
 
 def test_replay_draws_every_channel_and_thins_the_busy_ones(short_log):
-    from viz.rerun_view import MIN_INTERVAL_S, RerunView
+    from viz.rerun_view import RerunView
 
     rec = rr.RecordingStream("guide_dog_test")
     rec.memory_recording()
