@@ -286,12 +286,13 @@ class PlanningNode(Node):
         only a definite failure without them makes the goal unreachable."""
         assert self.goal is not None and self.grid is not None
         cfg = self.cfg.global_planner
-        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid)
+        rt = self.realtime  # a wall-clock limit on the search in real time only
+        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, realtime=rt)
         if not path.ok and self.avoid:
             self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
                                    f"{path.reason}; planning without them", now)  # fmt: skip
             self.avoid.clear()
-            path = plan_global(self.grid, q, self.goal, self.params, cfg)
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, realtime=rt)
         self.path, self.plan_note = path, path.note
         self.unreachable = (
             f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""
