@@ -46,7 +46,7 @@ class Echoer(Node):
         out.goal_id = goal.goal_id
         out.num_points = 1
         out.x, out.y = [goal.x], [goal.y]
-        out.theta = out.phi = out.l = [0.0]
+        out.theta = out.phi = out.l = out.t = [0.0]
         out.valid = True
         self.publish("global_path", out)
 
