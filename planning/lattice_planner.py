@@ -48,7 +48,6 @@ GOAL_RADIUS_SHARE = 0.3  # a state with the person this share of the tolerance f
 #                          has arrived [-]
 CLOCK_EVERY = 64  # expansions between two reads of the clock in real-time mode [-]
 SHORTCUT_TRIES = 8  # Dubins shortcuts tried from each state of the path [-]
-AIM_AHEAD = 2.0  # an aimed repositioning points at the person's 2-D way this far on [m]
 
 # Edge kinds, as stored with each search state.
 _START, _TAUT, _REPOSITION, _SHOT, _FINAL, _BUNDLE = range(6)
@@ -123,11 +122,9 @@ class LatticeSearch:
     def robot(self, px: float, py: float, psi: float) -> tuple[float, float]:
         return px + self.l0 * math.cos(psi), py + self.l0 * math.sin(psi)
 
-    def key(self, px: float, py: float, k: float) -> tuple[int, int, int]:
-        """The state's bin; k (the heading in bins from psi_start) is fractional after an
-        aimed repositioning."""
+    def key(self, px: float, py: float, k: int) -> tuple[int, int, int]:
         c = self.cfg.cell_size
-        return math.floor(px / c), math.floor(py / c), round(k) % self.n_bins
+        return math.floor(px / c), math.floor(py / c), k % self.n_bins
 
     def taut_clear(self, px: float, py: float, psi: float, kappa: float, length: float) -> bool:
         """The taut primitive, sphere-traced: the pair's points move at most `sweep` times the
@@ -212,7 +209,7 @@ class LatticeSearch:
                     self.push(heap, g + cost, (px, py, k, index, _FINAL, (r0, r1, False)), h=0.0)
             # One shot per 2 x 2 cells and 2 headings: neighbours' shots mostly agree.
             c2 = 2.0 * cfg.cell_size
-            shot_key = (math.floor(px / c2), math.floor(py / c2), (round(k) % self.n_bins) // 2)
+            shot_key = (math.floor(px / c2), math.floor(py / c2), (k % self.n_bins) // 2)
             if kind != _REPOSITION and shot_key not in shot_tried:
                 shot_tried.add(shot_key)
                 shot = self.shot(px, py, psi)
@@ -295,17 +292,8 @@ class LatticeSearch:
         return chord / self.cfg.reposition_speed + 2.0 * self.cfg.switch_penalty_s
 
     def expand_repositionings(self, heap, closed, g, px, py, k, index) -> None:
-        """The lattice's repositionings, and one aimed along the person's 2-D way ahead (off
-        the lattice's headings: the straight pull that follows it takes the person along that
-        way, e.g. square through a doorway the headings would cross at an angle)."""
         r0 = self.robot(px, py, self.psi(k))
-        ax, ay = self.reach.ahead(px, py, AIM_AHEAD)
-        turns = list(self.reposition_turns)
-        if math.hypot(ax - px, ay - py) > 1e-6:
-            aim = wrap_angle(math.atan2(ay - py, ax - px) - self.psi(k)) / self.dpsi
-            if abs(aim) >= 0.5:
-                turns.append(aim)
-        for turn in turns:
+        for turn in self.reposition_turns:
             if self.key(px, py, k + turn) in closed:
                 continue
             r1 = self.robot(px, py, self.psi(k + turn))

@@ -84,28 +84,6 @@ class PersonReach:
         """The world point at the centre of a coarse cell."""
         return self._ox + (col + 0.5) * self._cell, self._oy + (row + 0.5) * self._cell
 
-    def ahead(self, x: float, y: float, length: float) -> tuple[float, float]:
-        """The point about `length` [m] along the person's shortest walk from (x, y) to the
-        goal (steepest descent of the distance over the moves; (x, y) if it cannot walk)."""
-        start = self.cell(x, y)
-        if start is None or not math.isfinite(self.distance_grid[start]):
-            return x, y
-        row, col = start
-        walked = 0.0
-        grid = self.distance_grid
-        while walked < length:
-            here = grid[row, col]
-            best, step = here, None
-            for dr, dc, _ in _MOVES:
-                r, c = row + dr, col + dc
-                if 0 <= r < self._hc and 0 <= c < self._wc and grid[r, c] < best:
-                    best, step = grid[r, c], (r, c)
-            if step is None:
-                break
-            walked += here - best
-            row, col = step
-        return self.cell_center(row, col)
-
     def distance(self, x: float, y: float) -> float:
         """The person's walking distance from (x, y) to the goal [m]; inf if it cannot."""
         row = math.floor((y - self._oy) / self._cell)  # as `cell`: `//` rounds differently
