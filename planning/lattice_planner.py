@@ -210,7 +210,7 @@ class LatticeSearch:
             # One shot per 2 x 2 cells and 2 headings: neighbours' shots mostly agree.
             c2 = 2.0 * cfg.cell_size
             shot_key = (math.floor(px / c2), math.floor(py / c2), (k % self.n_bins) // 2)
-            if kind != _REPOSITION and shot_key not in shot_tried:
+            if shot_key not in shot_tried:
                 shot_tried.add(shot_key)
                 shot = self.shot(px, py, psi)
                 if shot is not None:
@@ -219,7 +219,7 @@ class LatticeSearch:
                     self.push(heap, cost, (*target[:2], k, index, _SHOT, target), h=0.0)
                     if best_shot is None or cost < best_shot[0]:
                         best_shot = (cost, index)
-            self.expand(heap, closed, g, px, py, k, psi, index, straight=kind == _REPOSITION)
+            self.expand(heap, closed, g, px, py, k, psi, index)
         if best_shot is not None:
             # Out of budget with a route to the goal in hand: the best one found.
             cost, index = best_shot
@@ -266,14 +266,10 @@ class LatticeSearch:
         penalty = switches * self.cfg.switch_penalty_s * self.cfg.comfortable_speed
         return max(walk, min(dubins, walk + penalty)) * self.weight
 
-    def expand(self, heap, closed, g, px, py, k, psi, index, *, straight: bool) -> None:
-        """Push the taut primitives (only the straight one when `straight`: right after a
-        repositioning the robot takes the leash up along it before it turns the person, so
-        that the slack -> taut switch is a pull along the leash) and the repositionings."""
+    def expand(self, heap, closed, g, px, py, k, psi, index) -> None:
         cfg = self.cfg
         fp = self.fp
-        primitives = self.primitives[:1] if straight else self.primitives
-        for j, (turn, kappa, length) in enumerate(primitives):
+        for j, (turn, kappa, length) in enumerate(self.primitives):
             x, y, h = arc_pose(px, py, psi, kappa, length)
             # Ends in a wall are dropped at once; the edge itself is traced when taken.
             if fp.person_slack(x, y) < 0.0 or fp.robot_slack(*self.robot(x, y, h)) < 0.0:
@@ -373,7 +369,7 @@ class LatticeSearch:
         i = 0
         while i < len(chain) - 1:
             j = i + 1
-            if taut[j] and chain[i][4] != _REPOSITION:  # the straight take-up stays
+            if taut[j]:
                 end = j
                 while end + 1 < len(chain) and taut[end + 1]:
                     end += 1

@@ -139,10 +139,7 @@ def test_infeasible_heading_is_relaxed_to_the_nearest_feasible_one_and_said():
     assert path.note.startswith("heading 1.57 infeasible: planned to heading ")
     final_heading = float(path.note.split("planned to heading ")[1].split(",")[0])
     assert abs(math.cos(final_heading)) > 0.9  # along the wall, not into it
-    # The pair ends with the leash along it, within half a heading bin of the lattice.
-    psi_end = path.waypoints[-1, 2] - path.waypoints[-1, 3]
-    bin_half = math.pi / CONFIG.heading_bins
-    assert abs(math.remainder(psi_end - final_heading, 2 * math.pi)) <= bin_half + 0.005
+    assert path.waypoints[-1, 2] == pytest.approx(final_heading, abs=0.005)
 
 
 def test_goal_in_a_wall_is_reported_with_its_coordinates():
