@@ -81,7 +81,7 @@ def building_queries(map_path: Path, base: Query, pad: float) -> list[Query]:
     farthest place the person can walk to that leaves the pair room (FAR_CLEARANCE from walls);
     both again on the map padded to pad x pad m."""
     grid = OccupancyGrid.load(map_path)
-    m, cfg = base.scenario.model, GlobalPlannerConfig()
+    m, cfg = base.scenario.model, GlobalPlannerConfig(planner="lattice")
     fp = Footprint(grid, m, cfg.margin, cfg.leash_clearance)
     px, py = base.scenario.person_start_xy()
     wave = PersonReach(grid, grid.blocked_distance, fp.person_threshold, (px, py), 0.1)
@@ -141,7 +141,7 @@ def main(argv: Sequence[str] | None) -> int:
         queries += building_queries(args.building, base, args.pad)
     if args.only:
         queries = [q for q in queries if q.name in args.only]
-    base = GlobalPlannerConfig()
+    base = GlobalPlannerConfig(planner="lattice")
     ompl = dataclasses.replace(base, planner="rrtconnect")
     astar = dataclasses.replace(base, max_expansions=10**6, time_limit=5.0)
     reference = [

@@ -10,15 +10,16 @@ Order of work, cheapest first, so that an impossible goal is reported at once:
    not; GOAL_IN_COLLISION when the person has no place there);
 3. the person's 2-D walking distance to it over the inflated map (`planning.person_reach`): no
    wave reaching the start means NO_PASSAGE wide enough for the person;
-4. the search: `lattice` (default, `planning.lattice_planner`) or an OMPL planner
-   (`planning.ompl_planner`); UNREACHABLE when it finds nothing within its budget.
+4. the search: `lattice` (`planning.lattice_planner`) or an OMPL planner
+   (`planning.ompl_planner`, `rrtconnect` the default); UNREACHABLE when it finds nothing
+   within its budget.
 
 Cost (what `lattice` minimises, and what every planner's path is scored by here, so that they
 compare on equal terms): the pair's time to goal = the person's path at `comfortable_speed`
 while taut + the robot's path at `reposition_speed` while slack + `switch_penalty_s` per
 taut/slack switch, on the exact edges. `times` gives that clock at every waypoint.
 
-Chosen by measurement (bench/global_planning.py on the 20-scenario suite, 2 shared cores at
+Measured (bench/global_planning.py on the 20-scenario suite, 2 shared cores at
 load ~25, so the times are inflated several-fold): the lattice solved 19/20 with a cost at the
 median 1.00x (max 1.10x) of the best of two 10 s optimizing runs (the lattice at weight 1 on a
 finer lattice, OMPL BIT*), deterministically; OMPL RRT-Connect 17/20 (some queries only some
@@ -27,6 +28,12 @@ seeds) at median 1.22x (max 2.58x) and a path that changes with the seed; the pa
 1.6 saved 16 % more expansions for up to +19 % (s_bend). 32 headings instead of 48: 29 % fewer
 expansions, worst cost 1.113x of the best vs 1.103x; 64: more expansions and 1.147x (an early
 sweep, before the 2-D wave had knight moves).
+Not yet the default: in full lockstep missions on paper_doorway (sim person, perception) the
+local MPC followed the lattice's path through the side door on seed 0 (success, 38.2 s, slack
+at the door) but stalled at its slack phase on seeds 1 and 2 ("Maximum_Iterations_Exceeded"
+with the wall-clock limits relaxed), where RRT-Connect's straight pull up through the door is
+followed (seed 1: success, 39.9 s). The model-only closed loop (bench.local_planning's) follows
+the lattice path to the goal.
 """
 
 from __future__ import annotations
@@ -73,7 +80,10 @@ class PersonGoal:
 
 @dataclass(frozen=True)
 class GlobalPlannerConfig:
-    planner: str = "lattice"  # one of PLANNER_NAMES
+    # One of PLANNER_NAMES. rrtconnect stays the default for now: the local MPC follows its
+    # paths through paper_doorway's side door, and in the full lockstep mission it stalled at
+    # that door's slack phase on the lattice's paths (2 of 3 seeds); see the module docstring.
+    planner: str = "rrtconnect"
     # Budgets. Lockstep: the expansion count only; real time: also the wall-clock limit.
     max_expansions: int = 20000  # lattice states expanded per plan [-]
     time_limit: float = 0.5  # real-time mode, and OMPL always: the whole plan [s]

@@ -35,7 +35,7 @@ def load():
 def test_hybrid_plan_passes_the_side_doorway_with_a_slack_phase():
     scenario, grid, q0, goal = load()
     m = scenario.model
-    config = GlobalPlannerConfig()
+    config = GlobalPlannerConfig(planner="lattice")
     path = plan_global(grid, q0, goal, m, config)
     assert path.status == STATUS_OK, path.reason
     w, modes = path.waypoints, path.modes
@@ -64,7 +64,7 @@ def test_hybrid_plan_passes_the_side_doorway_with_a_slack_phase():
 
 def test_taut_only_plan_cannot_pass_the_side_doorway():
     scenario, grid, q0, goal = load()
-    config = GlobalPlannerConfig(taut_only=True)
+    config = GlobalPlannerConfig(planner="lattice", taut_only=True)
     path = plan_global(grid, q0, goal, scenario.model, config)
     assert path.status == STATUS_UNREACHABLE
     assert path.reason.startswith(("no route for the pair", "no path found within"))
@@ -73,7 +73,7 @@ def test_taut_only_plan_cannot_pass_the_side_doorway():
 def test_taut_only_plan_reaches_the_corridor_end():
     # The same taut-only planner does solve the part a rigid guide can do.
     scenario, grid, q0, _ = load()
-    config = GlobalPlannerConfig(taut_only=True)
+    config = GlobalPlannerConfig(planner="lattice", taut_only=True)
     leg = PersonGoal(12.5, 4.7, 0.5, 0.0)
     path = plan_global(grid, q0, leg, scenario.model, config)
     assert path.status == STATUS_OK, path.reason

@@ -31,7 +31,7 @@ from scenarios.draw_maps import draw
 from tests.conftest import SCENARIOS
 from tests.planning.pair_checks import min_clearances, persons, replay_person_error
 
-CONFIG = GlobalPlannerConfig()  # lockstep budgets: expansion counts, no clock
+CONFIG = GlobalPlannerConfig(planner="lattice")  # lockstep budgets: expansions, no clock
 MODEL = Scenario.load(SCENARIOS / "open_room").model
 
 
@@ -295,7 +295,7 @@ def test_swapped_order_in_a_dead_end_is_unreachable_within_the_budget():
     occ[43:57, 90:180] = False  # tunnel y 2.15..2.85, x 4.5..9.0
     grid = OccupancyGrid(occ, 0.05, (0.0, 0.0), name="dead_end")
     q0 = np.array([3.0, 2.5, 0.0, 0.0, 1.2])
-    cfg = GlobalPlannerConfig(max_expansions=2000)
+    cfg = GlobalPlannerConfig(planner="lattice", max_expansions=2000)
     path = plan_global(grid, q0, PersonGoal(8.5, 2.5, 0.5, math.pi), MODEL, cfg)
     assert path.status == STATUS_UNREACHABLE
     assert path.reason.startswith("no path found within 2000 expansions")
