@@ -53,7 +53,7 @@ from lcmtypes.global_path_lcmt import global_path_lcmt
 from planning.footprint import Footprint, person_field
 from planning.goal_config import FinalConfig, resolve_goal
 from planning.lattice_planner import LatticeSearch, SearchResult
-from planning.ompl_planner import ompl_search
+from planning.ompl_planner import LOCKSTEP_TIME_LIMIT, ompl_search
 from planning.pair_motions import PairMotions, turn_radius
 from planning.person_reach import PersonReach
 
@@ -86,7 +86,7 @@ class GlobalPlannerConfig:
     planner: str = "rrtconnect"
     # Budgets. Lockstep: the expansion count only; real time: also the wall-clock limit.
     max_expansions: int = 20000  # lattice states expanded per plan [-]
-    time_limit: float = 0.5  # real-time mode, and OMPL always: the whole plan [s]
+    time_limit: float = 0.5  # real-time mode: the whole plan [s] (OMPL in lockstep: 5 s)
     simplify_time: float = 0.05  # OMPL: of which the path shortcutting may use [s]
     seed: int = 1  # OMPL's RNG seed, set before every plan [-]
     # The pair.
@@ -323,7 +323,9 @@ def plan_global(
         )
         result = search.run()
     else:
-        result = _ompl(motions, params, cfg, final, (px, py, psi, float(q_start[4])), grid, t0)
+        limit = cfg.time_limit if realtime else max(cfg.time_limit, LOCKSTEP_TIME_LIMIT)
+        start = (px, py, psi, float(q_start[4]))
+        result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
         return failed(STATUS_UNREACHABLE, result.reason, name, t0, final.note)
     waypoints, modes, length = to_waypoints(result.samples)
@@ -354,7 +356,7 @@ def dubins_space(params: ModelParams, cfg: GlobalPlannerConfig) -> ob.DubinsStat
     return ob.DubinsStateSpace(turn_radius(params, cfg.max_pull_angle))
 
 
-def _ompl(motions, params, cfg, final: FinalConfig, start, grid, t0) -> SearchResult:
+def _ompl(motions, params, cfg, final: FinalConfig, start, grid, t0, limit) -> SearchResult:
     """The OMPL search to a taut final configuration (the bearing from start to goal, or the
     nearest clear heading to it, when the goal leaves the heading free)."""
     if final.leash < params.leash_length - 1e-9:
@@ -363,4 +365,4 @@ def _ompl(motions, params, cfg, final: FinalConfig, start, grid, t0) -> SearchRe
     psi = final.psi
     if psi is None:
         psi = final.nearest_heading(math.atan2(gy - start[1], gx - start[0]))
-    return ompl_search(motions, params, cfg, start, (gx, gy, psi), grid.extent, t0)
+    return ompl_search(motions, params, cfg, start, (gx, gy, psi), grid.extent, t0, limit)

@@ -49,6 +49,7 @@ PLANNERS = {
 # Vertices sample l in [min_leash, l0 + TAUT_SHARE/(1-TAUT_SHARE) (l0 - min_leash)], l >= l0
 # meaning taut, so that a share of the sampled vertices is taut and Dubins edges can join them.
 TAUT_SHARE = 0.15
+LOCKSTEP_TIME_LIMIT = 5.0  # OMPL's limit when not in real-time mode [s]
 
 ou.setLogLevel(ou.LOG_WARN)
 
@@ -89,8 +90,9 @@ def ompl_search(
     goal: tuple[float, float, float],  # the person's final (x_h, y_h, psi), taut
     extent: tuple[float, float, float, float],
     t0: float,
+    time_limit: float,
 ) -> SearchResult:
-    """An OMPL path start -> goal within cfg.time_limit from t0, expanded into samples."""
+    """An OMPL path start -> goal within time_limit [s] from t0, expanded into samples."""
     ou.setLogLevel(ou.LOG_NONE)  # re-seeding after the first plan makes OMPL complain
     ou.RNG.setSeed(cfg.seed)
     ou.setLogLevel(ou.LOG_WARN)
@@ -122,14 +124,14 @@ def ompl_search(
     ss.setOptimizationObjective(objective)
     ss.setPlanner(PLANNERS[cfg.planner](si))
     ss.setup()
-    search_time = cfg.time_limit - cfg.simplify_time - (time.perf_counter() - t0)
+    search_time = time_limit - cfg.simplify_time - (time.perf_counter() - t0)
     if search_time <= 0.0:
         return SearchResult(None, None, "time limit spent before the search", 0)
     ss.solve(search_time)
     if not ss.haveExactSolutionPath():
-        return SearchResult(None, None, f"no path found within {cfg.time_limit:.2f} s", 0)
+        return SearchResult(None, None, f"no path found within {time_limit:.2f} s", 0)
     vertices = [(v[0], v[1], v[2], v[3]) for v in ss.getSolutionPath().getStates()]
-    vertices = shortcut(vertices, motions, t0 + cfg.time_limit)
+    vertices = shortcut(vertices, motions, t0 + time_limit)
     samples: list[tuple] = []
     for a, b in itertools.pairwise(vertices):
         kind = motions.edge_kind(a, b)
