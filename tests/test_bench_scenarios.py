@@ -19,6 +19,7 @@ from sim.config import sim_config
 from tests.conftest import ROOT, SCENARIOS
 
 SHORT = ("open_room", "straight_corridor")
+WALL_CLOCK = {"wall_s", "solve_p95_ms"}  # measured durations: they differ from run to run
 
 
 def test_planner_choices_become_scenario_overrides():
@@ -75,7 +76,7 @@ def _jobs():
 def _outcomes(executor) -> dict:
     with executor:
         rows = list(executor.run(run_job, _jobs()))
-    return {r["name"]: {k: v for k, v in r.items() if k != "wall_s"} for r in rows}
+    return {r["name"]: {k: v for k, v in r.items() if k not in WALL_CLOCK} for r in rows}
 
 
 def _executor_or_skip(kind: str):
@@ -100,6 +101,7 @@ def test_the_local_executor_runs_each_mission_in_a_fresh_process(local_rows):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # two missions each way; minutes on a loaded machine
 @pytest.mark.parametrize("kind", ["dask", "ray"])
 def test_the_same_seeds_give_identical_outcomes_on_every_executor(kind, local_rows):
     assert _outcomes(_executor_or_skip(kind)) == local_rows
