@@ -60,7 +60,7 @@ def closed_loop(
     clearance = math.inf
     t = 0.0
     reached = False
-    times = getattr(path, "times", None)  # GlobalPath.times: the global planner's rework
+    times = path.times
     while t < max_time:
         xh, yh = person_position(Q(*q))
         if math.hypot(xh - goal.x, yh - goal.y) <= goal.tolerance:
@@ -140,7 +140,7 @@ def main(argv: Sequence[str] | None) -> int:
     cold = FastLocalPlanner(params, cfg.local, cfg.safe, control)
     paper = PaperLocalPlanner(params, cfg.local, cfg.safe, control)
     cold_t, cold_i, cold_s, pap_t, pap_i, pap_s = [], [], [], [], [], []
-    times = getattr(path, "times", None)
+    times = path.times
     for i in idx:
         q, mode = run["states"][i], int(run["modes"][i])
         for planner, ts, its, ss in ((cold, cold_t, cold_i, cold_s), (paper, pap_t, pap_i, pap_s)):
@@ -182,7 +182,7 @@ def main(argv: Sequence[str] | None) -> int:
             "slack_state_share": float(np.mean(run["modes"] == 0)),
             "global_status": path.status,
             "global_plan_ms": path.plan_time_ms,
-            "reference_times": "global plan" if times is not None else "arc length",
+            "reference_times": "global plan" if len(times) else "arc length",
         },
         "taut_only": {
             "global_status": taut_path.status,

@@ -633,9 +633,9 @@ class MpcBase:
         return bool(np.linalg.norm(target[:2] - person) < self.params.leash_length - L_TOL)
 
     def _reference_times(self, ref: np.ndarray, times: np.ndarray | None) -> np.ndarray | None:
-        """The reference's time stamps: the global plan's, or its arc length at
+        """The reference's time stamps: the global plan's, or (none given) its arc length at
         `reference_speed`. None if given ones are not finite and non-decreasing."""
-        if times is None:
+        if times is None or len(times) == 0:  # no stamps (e.g. a planner that gives none)
             seg = np.linalg.norm(np.diff(ref[:, :2], axis=0), axis=1)
             return np.concatenate([[0.0], np.cumsum(seg)]) / self.cfg.reference_speed
         t = np.asarray(times, dtype=float).reshape(-1)

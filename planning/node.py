@@ -211,7 +211,7 @@ class PlanningNode(Node):
             self.path.modes,
             self.grid,
             t_now=utime * 1e-6,
-            times=getattr(self.path, "times", None),  # GlobalPath.times: the global rework
+            times=self.path.times,
             u_now=self._input_now(utime),
             realtime=self.realtime,
         )

@@ -19,8 +19,9 @@ from tests.conftest import SCENARIOS
 
 pytestmark = pytest.mark.slow
 
-#: Measured with the wall clock for the record only (solve times, the run's own duration).
-TIMING_KEYS = ("local_solve_time_ms", "wall_time_s", "realtime_factor")
+#: Measured with the wall clock for the record only (solve times, the run's own duration),
+#: and the run folder's own paths.
+NOT_OUTCOMES = ("local_solve_time_ms", "wall_time_s", "realtime_factor", "log", "plots")
 
 
 def _mission(tmp: Path) -> tuple[dict, list[bytes], list[bytes]]:
@@ -28,7 +29,7 @@ def _mission(tmp: Path) -> tuple[dict, list[bytes], list[bytes]]:
     tmp.mkdir()
     scenario = Scenario.load(SCENARIOS / "open_room")
     result = run_mission(scenario, 3, tmp)
-    metrics = {k: v for k, v in result.metrics.items() if k not in TIMING_KEYS}
+    metrics = {k: v for k, v in result.metrics.items() if k not in NOT_OUTCOMES}
     log = lcm.EventLog(str(tmp / "run.lcmlog"), "r")
     truth, plans = [], []
     for event in log:
