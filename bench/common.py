@@ -1,5 +1,5 @@
 """What every benchmark shares: the machine description, timing statistics, the printed table
-and the JSON file under bench/out/ (DESIGN section 6)."""
+and the JSON file under bench/out/ (architecture §6)."""
 
 from __future__ import annotations
 

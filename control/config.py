@@ -1,4 +1,4 @@
-"""Configuration of the control process (scenario section `control`; DESIGN section 2).
+"""Configuration of the control process (scenario section `control`; architecture §2).
 
 Ages are compared against the `utime` the data refers to, on the runtime's clock. The paper
 gives no figures for the command loop; the defaults are chosen for guiding a person at

@@ -1,4 +1,4 @@
-"""The Mini Cheetah's command mapping, both directions (DESIGN section 2).
+"""The Mini Cheetah's command mapping, both directions (architecture §2).
 
 With `use_rc = 0` the robot's locomotion MPC reads `gamepad_lcmt` on channel `interface` as
 forward speed = leftStickAnalog[1] [m/s], lateral speed = -leftStickAnalog[0] [m/s] and yaw rate

@@ -1,4 +1,4 @@
-"""The control process (issue 6, DESIGN section 2): at 100 Hz, the command for *now* from the
+"""The control process (issue 6, architecture §2): at 100 Hz, the command for *now* from the
 newest local plan, through the safety layer and the acceleration limits, to the robot.
 
 Every tick publishes `interface` (the Mini Cheetah's `gamepad_lcmt`) and `velocity_command`

@@ -1,4 +1,4 @@
-"""The plan's input for *now*, and the acceleration limits on the command (DESIGN section 2).
+"""The plan's input for *now*, and the acceleration limits on the command (architecture §2).
 
 Interpolation is a zero-order hold: input k applies on [t[k], t[k+1]), exactly as the
 `local_plan_lcmt` contract says, i.e. the inputs the planner's predicted (collision-checked)

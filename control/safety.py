@@ -1,4 +1,4 @@
-"""The safety layer between the plan and the robot (issue 6, DESIGN section 2).
+"""The safety layer between the plan and the robot (issue 6, architecture §2).
 
 Every tick, `assess` decides whether the plan may be followed, and if not why (an `Override`
 code and a human-readable reason, both published on `velocity_command` and in the status).

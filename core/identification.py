@@ -1,5 +1,5 @@
 """Identification of the hybrid model's parameters from a recorded run (the paper's section V-A,
-DESIGN section 3): the discount coefficients alpha = (alpha_x, alpha_y, alpha_theta, alpha_phi)
+architecture §3): the discount coefficients alpha = (alpha_x, alpha_y, alpha_theta, alpha_phi)
 and the tension model F = beta1 (v . e_l) + beta2 with its band sigma.
 
 Data: `sim_ground_truth` (or motion capture, as in the paper) gives q = (x, y, theta, phi, l)

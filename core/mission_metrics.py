@@ -1,4 +1,4 @@
-"""Metrics of a guided run, computed from its LCM log alone (DESIGN section 6, issue 7):
+"""Metrics of a guided run, computed from its LCM log alone (architecture §6, issue 7):
 success, time to goal, collisions, minimum clearances of robot, person and leash, slack
 episodes and the person's speed during them, solve-time and control-period statistics,
 localization and tracking errors against the simulator's ground truth, planning's recoveries

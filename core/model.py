@@ -1,4 +1,4 @@
-"""The hybrid robot-leash-person model (DESIGN section 3; Xiao et al., ICRA 2021, section IV).
+"""The hybrid robot-leash-person model (architecture §3; Xiao et al., ICRA 2021, section IV).
 
 q = (x, y, theta, phi, l): robot position and heading, the person's bearing in the robot body
 frame, the robot-person distance (l <= l0). u = (vx, vy, omega): body-frame velocity command.
@@ -147,7 +147,7 @@ def tension_model(q: Q, u: U, p: ModelParams) -> Any:
 
 
 def next_mode(mode: int, l: float, v_along: float, tension: float, p: ModelParams) -> int:
-    """The guards of DESIGN section 3.
+    """The guards of architecture §3.
 
     slack -> taut when l has reached l0 while the robot moves away and the tension reaches
     F_bar; taut -> slack when the robot moves toward the person or the tension falls below it.

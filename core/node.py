@@ -1,4 +1,4 @@
-"""The `Node` abstraction (DESIGN section 6): a node declares typed subscriptions and periodic
+"""The `Node` abstraction (architecture §6): a node declares typed subscriptions and periodic
 tasks in its constructor; a runtime drives it.
 
 Two runtimes exist: `core.runtime_process.ProcessRuntime` (one node per OS process, real LCM,

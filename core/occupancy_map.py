@@ -1,4 +1,4 @@
-"""Occupancy-grid maps in the ROS `map_server` format (DESIGN section 7): a PGM image and a YAML
+"""Occupancy-grid maps in the ROS `map_server` format (architecture §7): a PGM image and a YAML
 file with `image`, `resolution`, `origin`, `negate`, `occupied_thresh`, `free_thresh`.
 
 Row 0 of the arrays is the bottom of the map (y = origin_y); the PGM's first row is the top,

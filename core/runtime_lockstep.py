@@ -1,4 +1,4 @@
-"""Lockstep runtime: every node in one process on a simulated clock (DESIGN section 6).
+"""Lockstep runtime: every node in one process on a simulated clock (architecture §6).
 
 Periodic tasks fire in time order (ties broken by node order, then task order, so a run is
 deterministic); every published message is still encoded and decoded and is delivered, in

@@ -1,6 +1,6 @@
 """Process runtime: one node in its own OS process on real LCM and the wall clock.
 
-One thread owns `LCM.handle()` (DESIGN section 8); it is combined with the node's periodic
+One thread owns `LCM.handle()` (architecture §8); it is combined with the node's periodic
 tasks through `select` on `LCM.fileno()`. Task deadlines are drift-free (the k-th call is due
 at start + k*T on the monotonic clock); a task that overruns skips the missed calls instead of
 bursting. SIGINT and SIGTERM stop the loop cleanly: `on_stop` runs and a final heartbeat says

@@ -1,4 +1,4 @@
-"""Scenarios (DESIGN section 7): a YAML file naming a map, the robot's start pose, the person's
+"""Scenarios (architecture §7): a YAML file naming a map, the robot's start pose, the person's
 start (relative to the robot, or absolute), the goal, and optional overrides of the model and
 of each process's parameters.
 

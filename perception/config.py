@@ -3,7 +3,7 @@ scenario with `scenario.section("perception", PerceptionConfig)`.
 
 Sections: `localization` (the lidar localizer, perception.localization), `detection` (depth
 person detector), `tracking` (person Kalman filter), `gimbal` (camera pointing), `hybrid`
-(tension filter and mode estimate of DESIGN section 3) and `rates` (publication rates).
+(tension filter and mode estimate of architecture §3) and `rates` (publication rates).
 """
 
 from __future__ import annotations

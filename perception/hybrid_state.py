@@ -1,4 +1,4 @@
-"""The hybrid state estimate for planning and control (DESIGN section 3; issue 4).
+"""The hybrid state estimate for planning and control (architecture §3; issue 4).
 
 q = (x, y, theta, phi, l) from the localized robot pose and the tracked person: the leash unit
 vector e_l = (cos(theta - phi), sin(theta - phi)) points from the person to the robot, so

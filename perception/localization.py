@@ -1,5 +1,5 @@
-"""Lidar localization on an occupancy-grid map, fused with drifting leg odometry (DESIGN
-section 1, issue 4). The perception node feeds it `state_estimator` odometry and lidar scans
+"""Lidar localization on an occupancy-grid map, fused with drifting leg odometry (architecture
+§1, issue 4). The perception node feeds it `state_estimator` odometry and lidar scans
 and publishes `robot_pose` (scan rate) and `robot_pose_odom` (100 Hz, via `pose_at`).
 
 Contract (the perception node relies on it):

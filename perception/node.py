@@ -1,4 +1,4 @@
-"""The perception process (DESIGN section 2): lidar localization, person detection and tracking,
+"""The perception process (architecture §2): lidar localization, person detection and tracking,
 gimbal pointing and the hybrid state, as one `core.node.Node`.
 
 Inputs: `state_estimator` (drifting leg odometry), `lidar_scan`, `depth_image`, `leash_tension`,

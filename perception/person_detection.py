@@ -1,4 +1,4 @@
-"""Person detection in a depth frame by floor-plane clustering (issue 4; DESIGN section 1: "depth-
+"""Person detection in a depth frame by floor-plane clustering (issue 4; architecture §1: "depth-
 camera person detection" on the gimbal). OpenCV + numpy, no learned weights.
 
 Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few ms):

@@ -1,4 +1,4 @@
-"""Kalman tracking of the guided person in the map frame (issue 4; DESIGN section 1).
+"""Kalman tracking of the guided person in the map frame (issue 4; architecture §1).
 
 filterpy's `KalmanFilter` with a constant-velocity model, state (x, y, vx, vy), white-
 acceleration process noise. Each depth frame gives zero or more detections in the world frame;

@@ -1,4 +1,4 @@
-"""Scan-to-map matching of a planar lidar scan against an occupancy grid (DESIGN section 1,
+"""Scan-to-map matching of a planar lidar scan against an occupancy grid (architecture §1,
 issue 4): a signed-distance likelihood field, robust Gauss-Newton refinement on it, and a
 vectorised correlative search for initialisation and recovery.
 

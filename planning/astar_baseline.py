@@ -1,4 +1,4 @@
-"""The paper's global planner, kept as the baseline (DESIGN section 4; Xiao et al. ICRA 2021,
+"""The paper's global planner, kept as the baseline (architecture §4; Xiao et al. ICRA 2021,
 section V-A): A* over the lattice (x, y, phi) with steps dx = +-0.5 m, dy = +-0.25 m,
 dphi = +-pi/8, cost g = sum ||dx~||^2 over the steps, heuristic
 ||x - x_g||^2 + ||y - y_g||^2 + ||phi - phi_g||^2 + lambda (1 - cos(theta - theta_g)).

@@ -1,4 +1,4 @@
-"""Configuration of the planning process (DESIGN section 4): the local MPC (both formulations),
+"""Configuration of the planning process (architecture §4): the local MPC (both formulations),
 the obstacle selection for its constraints, the safe stop plan, the no-progress detector and
 the node's own timing.
 
@@ -16,7 +16,7 @@ from planning.global_planner import GlobalPlannerConfig
 
 @dataclass(frozen=True)
 class MpcWeights:
-    """The cost of DESIGN section 4:
+    """The cost of architecture §4:
     ||q_N - q_target||^2_Q + S_t t + sum(||u_k||^2_R + S_F F_k + S_l (l0 - l_k) + S_dF dF^2).
 
     The paper writes S_dF (F_{k+1} - F_k) without a square; summed over the horizon that

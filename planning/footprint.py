@@ -1,9 +1,9 @@
-"""Validity of a robot-person configuration on the occupancy grid (DESIGN section 4): the robot
+"""Validity of a robot-person configuration on the occupancy grid (architecture §4): the robot
 footprint, the person footprint and (beyond the paper) the leash segment between them, all
 checked against the grid's precomputed `blocked_distance` field (unknown counts as blocked,
 off the map is blocked).
 
-Speed is the point (DESIGN section 8): OMPL calls these from Python thousands of times per
+Speed is the point (architecture §8): OMPL calls these from Python thousands of times per
 plan, so the field is flattened once into a Python list and every check is float arithmetic
 plus one integer index, never a numpy allocation. Segments are sphere-traced: the field's
 value at a sample bounds how far the next sample may be, so a leash in open space costs two

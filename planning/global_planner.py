@@ -1,4 +1,4 @@
-"""The global planner for the robot-leash-person pair (DESIGN section 4, issue 10): a person goal
+"""The global planner for the robot-leash-person pair (architecture §4, issue 10): a person goal
 in, a path of 5-D waypoints for the local MPC out, time-parameterised, with its cost, or a
 failing status whose reason names the problem.
 

@@ -1,4 +1,4 @@
-"""Goal semantics (DESIGN section 4, issue 10): the goal is the person's destination; the final
+"""Goal semantics (architecture §4, issue 10): the goal is the person's destination; the final
 configuration of the pair is the planner's to choose.
 
 - No heading given: the person ends at the goal (or, if it is not clear there, at the nearest

@@ -1,4 +1,4 @@
-"""The hybrid taut/slack local MPC (DESIGN section 4; Xiao et al. ICRA 2021, section V-B), fast
+"""The hybrid taut/slack local MPC (architecture §4; Xiao et al. ICRA 2021, section V-B), fast
 formulation, and what both formulations share.
 
 Over a horizon of N knots, minimise
@@ -209,7 +209,7 @@ def build_nlp(
     plugin: str = "ipopt",
     base_options: dict | None = None,
 ) -> Nlp:
-    """The NLP of DESIGN section 4 in the stage-wise `Layout`.
+    """The NLP of architecture §4 in the stage-wise `Layout`.
 
     Modes: a parameter schedule s (fast; its rows' bounds are set per solve by
     `FastLocalPlanner.schedule_bounds`), or, with `integer_modes`, binary variables s_k whose

@@ -1,4 +1,4 @@
-"""The paper-faithful local MPC (Xiao et al. ICRA 2021, section V-B; DESIGN section 4), kept as
+"""The paper-faithful local MPC (Xiao et al. ICRA 2021, section V-B; architecture §4), kept as
 the baseline the fast formulation (`planning.local_mpc`) is measured against.
 
 As the paper poses it: one mixed-integer program over the horizon, the mode s_k of each knot

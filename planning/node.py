@@ -1,4 +1,4 @@
-"""The planning process (DESIGN sections 2 and 4): hybrid state + goal + map in, the global path
+"""The planning process (architecture §2 and §4): hybrid state + goal + map in, the global path
 and the 10 Hz local plan out.
 
 Each `plan` tick takes the newest hybrid state and, in this order, publishes a safe stop plan

@@ -1,4 +1,4 @@
-"""Nearby obstacles for the local MPC's collision constraints (DESIGN section 4):
+"""Nearby obstacles for the local MPC's collision constraints (architecture §4):
 ||x_k - x_obs|| >= d + r + r_obs for the robot and likewise for the person.
 
 A map has thousands of occupied cells; the MPC takes a fixed, small number of circles per

@@ -1,5 +1,5 @@
-"""The robot-leash-person pair's exact motions between planner vertices (DESIGN sections 3 and
-4), shared by the lattice search and the OMPL planner. A vertex is v = (x_h, y_h, psi, l): the
+"""The robot-leash-person pair's exact motions between planner vertices (architecture §3
+and §4), shared by the lattice search and the OMPL planner. A vertex is v = (x_h, y_h, psi, l): the
 person's position, the leash direction psi = theta - phi and the robot-person distance (robot at
 x_h + l e_l); l >= l0 means taut.
 

@@ -1,5 +1,5 @@
-"""The person's walking distance to the goal over the inflated map: a 2-D Dijkstra (DESIGN
-section 4). It is the lattice search's heuristic (the pair's person must walk at least this far)
+"""The person's walking distance to the goal over the inflated map: a 2-D Dijkstra (architecture
+§4). It is the lattice search's heuristic (the pair's person must walk at least this far)
 and the planner's instant reachability test: a start whose cell the goal's wave never reaches
 has no passage wide enough for the person.
 

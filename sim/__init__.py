@@ -1,5 +1,5 @@
 """The simulated world: the Mini Cheetah's velocity tracking, the leash, the person and the
-sensors (DESIGN section 5). It stands in for the robot and must not reuse the planner's model.
+sensors (architecture §5). It stands in for the robot and must not reuse the planner's model.
 
 Public API: `sim.node.SimNode` (the LCM process, `SimNode.from_scenario(scenario, seed=...)`),
 `sim.world.World` (the same world in-process: `World.from_scenario`, `step(dt, command)`,

@@ -1,4 +1,4 @@
-"""The depth camera on its pan/tilt gimbal (DESIGN section 5): a RealSense-D435-like pinhole
+"""The depth camera on its pan/tilt gimbal (architecture §5): a RealSense-D435-like pinhole
 camera rendering the floor, the map's walls extruded to `wall_height` and the person as an
 upright cylinder into 16-bit millimetre depth with depth-dependent noise.
 

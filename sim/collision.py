@@ -1,4 +1,4 @@
-"""Contact of a round body (robot or person) with the map's walls (DESIGN section 5).
+"""Contact of a round body (robot or person) with the map's walls (architecture §5).
 
 A body never passes through a wall: a move that would bring its centre closer to the nearest
 occupied cell than its radius is reduced to the axis-aligned part that stays clear (it slides

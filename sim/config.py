@@ -1,4 +1,4 @@
-"""Configuration of the simulated world (DESIGN section 5), read from a scenario's `sim:` section
+"""Configuration of the simulated world (architecture §5), read from a scenario's `sim:` section
 with `scenario.section("sim", SimConfig)`. Every figure has its unit; every default is chosen to
 look like the paper's setup (Mini Cheetah, rplidar A1, RealSense D435 on a pan/tilt gimbal, a
 guided person walking at about 0.7 m/s) and was tuned so that identifying the paper's model on a
@@ -22,7 +22,7 @@ def _require_positive(obj: object, *names: str) -> None:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """The Mini Cheetah's velocity tracking (Cheetah-Software, DESIGN section 2) and its body."""
+    """The Mini Cheetah's velocity tracking (Cheetah-Software, architecture §2) and its body."""
 
     radius: float | None = None  # collision footprint [m]; None = the scenario model's
     body_height: float = 0.29  # trotting body height, reported in state_estimator.p[2] [m]

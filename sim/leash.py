@@ -1,4 +1,4 @@
-"""The leash and its load cell (DESIGN section 5): a rest length l0 (centre to centre), a stiff
+"""The leash and its load cell (architecture §5): a rest length l0 (centre to centre), a stiff
 spring with damping beyond it (the leash in series with the person's arm, which gives much more
 than the leash does), and a load cell at the robot that reads the hanging leash's own pull
 (below F_bar = 12 N) when slack."""

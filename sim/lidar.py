@@ -1,4 +1,4 @@
-"""rplidar-A1-like planar lidar (DESIGN section 5; contract in common notes): 360 beams from
+"""rplidar-A1-like planar lidar (architecture §5; contract in common notes): 360 beams from
 angle -pi counter-clockwise in the body frame, 12 m, range noise growing with range, random
 drop-outs, rays cast exactly on the map's wall cells (`core.ray_casting.WallCaster`), and the
 person (a circle) occluding beams. A scan is taken at one

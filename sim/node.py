@@ -1,4 +1,4 @@
-"""The sim process (DESIGN sections 2 and 5): stands in for the Mini Cheetah, its sensors and the
+"""The sim process (architecture §2 and §5): stands in for the Mini Cheetah, its sensors and the
 guided person. Subscribes to `interface` (gamepad_lcmt, the robot's command) and
 `gimbal_command`; publishes `state_estimator` (500 Hz), `lidar_scan`, `depth_image`,
 `leash_tension`, `gimbal_state` and, for evaluation only, `sim_ground_truth`.

@@ -1,5 +1,5 @@
 """Leg/IMU odometry as the Mini Cheetah's state estimator reports it (`state_estimator_lcmt`,
-DESIGN section 2): integrated from the measured body velocity and gyro yaw rate in its own frame,
+architecture §2): integrated from the measured body velocity and gyro yaw rate in its own frame,
 which starts at p = 0, yaw = 0 when the sim starts (like a robot booting), with a speed scale
 error, a gyro bias and noise, so it drifts away from the map pose."""
 

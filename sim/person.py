@@ -1,4 +1,4 @@
-"""The guided person (DESIGN section 5): a body of mass m pulled by the leash tension F along
+"""The guided person (architecture §5): a body of mass m pulled by the leash tension F along
 e_l, against a walking resistance, turning toward where the leash pulled a reaction delay ago.
 
 Along the person's heading:

@@ -1,4 +1,4 @@
-"""The Mini Cheetah's velocity tracking as its locomotion controller does it (DESIGN section 2,
+"""The Mini Cheetah's velocity tracking as its locomotion controller does it (architecture §2,
 mit-biomimetics/Cheetah-Software with `use_rc = 0`), plus what the real robot adds on top:
 the drag of a taut leash and trotting-gait noise.
 

@@ -1,4 +1,4 @@
-"""The simulated world in one object, stepped at the controller's 2 ms tick (DESIGN section 5):
+"""The simulated world in one object, stepped at the controller's 2 ms tick (architecture §5):
 the robot's velocity tracking with leash drag and gait noise, the leash, the person, wall
 contacts, the gimbal and the drifting odometry; sensors are read from it on demand.
 

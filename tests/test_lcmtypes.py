@@ -1,7 +1,8 @@
 """The robot's types must hash exactly like the Mini Cheetah's, or the robot drops our commands.
 
-The reference fingerprints are computed here from DESIGN section 2's field lists with LCM's own
-hash (lcmgen.c: `hash_update`, `lcm_struct_hash`), independently of our `.lcm` files.
+The reference fingerprints are computed here from the Mini Cheetah's field lists
+(architecture §2) with LCM's own hash (lcmgen.c: `hash_update`, `lcm_struct_hash`),
+independently of our `.lcm` files.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The hybrid model against its geometry (DESIGN section 3)."""
+"""The hybrid model against its geometry (architecture §3)."""
 
 from __future__ import annotations
 

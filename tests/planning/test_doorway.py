@@ -1,4 +1,4 @@
-"""The paper's point (DESIGN sections 1 and 4): on `paper_doorway` the hybrid planner passes
+"""The paper's point (architecture §1 and §4): on `paper_doorway` the hybrid planner passes
 the 1.0 m side doorway at the corridor's end with a slack phase, and a taut-only (rigid) guide
 cannot, because the pulled person cuts the corner into the jamb."""
 

@@ -51,7 +51,7 @@ def line(a: np.ndarray, b: np.ndarray, n: int = 40) -> np.ndarray:
 def check_plan(
     plan: LocalPlanResult, q0: np.ndarray, grid: OccupancyGrid, u_now: np.ndarray | None = None
 ) -> None:
-    """Every constraint of DESIGN section 4, checked with the model and the map, not the NLP;
+    """Every constraint of architecture §4, checked with the model and the map, not the NLP;
     and the input rates within control's acceleration limiter, from the input executed now."""
     p, tol = PARAMS, 1e-4
     assert plan.status == STATUS_OK, plan.reason
