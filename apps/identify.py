@@ -137,6 +137,10 @@ def main(argv: Sequence[str] | None) -> int:
         f"scenario model section: model: {{alpha: {fmt(m.alpha)}, beta1: {m.beta1:.1f}, "
         f"beta2: {m.beta2:.2f}, sigma: {m.sigma:.2f}}}"
     )
+    print(
+        f"leash + arm stiffness {res.leash_stiffness:.0f} N/m: "
+        f"perception: {{tracking: {{leash_stiffness: {res.leash_stiffness:.0f}}}}}"
+    )
     for p in plots(rec, res, base.leash_length, out):
         print(p)
     print(out)

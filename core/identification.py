@@ -49,6 +49,7 @@ class IdentificationConfig:
     samples: int = 4096  # alpha candidates drawn uniformly in [0, 1]^4 [-]
     seed: int = 0
     chunk: int = 512  # candidates evaluated together (memory bound) [-]
+    stiffness_min_tension: float = 15.0  # the leash stiffness fit uses pulls above this [N]
 
 
 @dataclass
@@ -61,6 +62,7 @@ class Recording:
     taut: np.ndarray  # (N,) bool, leash taut
     tension: np.ndarray  # (N,) measured tension at the sample [N], nan if none
     person: np.ndarray  # (N, 2) measured person position [m]
+    distance: np.ndarray  # (N,) robot-person distance, not clipped [m]
 
 
 @dataclass
@@ -82,6 +84,7 @@ class Result:
     horizon_s: float
     windows: int
     tension_samples: int
+    leash_stiffness: float  # [N/m], see fit_leash_stiffness
 
     def model_params(self, base: ModelParams) -> ModelParams:
         """`base` with the identified values, e.g. to write into a scenario's `model:`."""
@@ -133,7 +136,7 @@ def read_log(path: str | Path, leash_length: float) -> Recording:
         ok = (j >= 0) & (t_us - f_t[np.maximum(j, 0)] < 20_000)
         tension[ok] = f_v[j[ok]]
     taut = np.array([g.mode == 1 for g in gts])
-    return Recording(t_us * 1e-6, q, u, taut, tension, pxy)
+    return Recording(t_us * 1e-6, q, u, taut, tension, pxy, np.hypot(d[:, 0], d[:, 1]))
 
 
 def _windows(rec: Recording, cfg: IdentificationConfig) -> tuple[np.ndarray, int, float]:
@@ -195,6 +198,17 @@ def fit_tension(rec: Recording, alpha, l0: float) -> tuple[float, float, float, 
     return float(b1), float(b2), sigma, float(np.mean(np.abs(resid) <= sigma)), int(ok.sum())
 
 
+def fit_leash_stiffness(rec: Recording, l0: float, min_tension: float) -> float:
+    """k of `distance = l0 + F / k + c` on taut samples pulling at least `min_tension` [N/m]:
+    how far the leash and the person's arm give under the pull, which perception's taut-leash
+    pseudo-measurement of the person needs (`perception.tracking.leash_stiffness`)."""
+    ok = rec.taut & np.isfinite(rec.tension) & (rec.tension >= min_tension)
+    if ok.sum() < 10:
+        raise ValueError(f"only {int(ok.sum())} taut samples above {min_tension:g} N")
+    slope, _ = np.polyfit(rec.tension[ok], rec.distance[ok] - l0, 1)
+    return float("inf") if slope <= 0 else float(1.0 / slope)
+
+
 def prediction_errors(
     rec: Recording, alpha: np.ndarray, l0: float, cfg: IdentificationConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -251,6 +265,7 @@ def identify(rec: Recording, l0: float, cfg: IdentificationConfig | None = None)
         h * dt,
         len(starts),
         n_f,
+        fit_leash_stiffness(rec, l0, cfg.stiffness_min_tension),
     )
 
 

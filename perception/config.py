@@ -64,7 +64,10 @@ class TrackingConfig:
     lost_position_std: float = 0.6  # ... or when the position std grows beyond this [m]
     taut_measurement: bool = True  # use l = l0 when taut (beyond the paper; off = paper's way)
     taut_std: float = 0.03  # std of the taut-leash pseudo-measurement [m]
-    leash_stiffness: float = 2000.0  # taut leash + arm, l = l0 + F / k (0: inextensible) [N/m]
+    # Taut leash + the person's arm, l = l0 + F / k (0: inextensible) [N/m]. `apps.identify`
+    # fits it from a taut log; 437-461 N/m on paper_doorway seeds 1-2 of the default sim person
+    # (arm 450 N/m in series with the 2000 N/m leash). A real robot must identify its own.
+    leash_stiffness: float = 450.0
     initial_position_std: float = 0.3  # [m]
     initial_velocity_std: float = 0.5  # [m/s]
     max_speed: float = 2.0  # velocity clamp of the estimate (people walk slower) [m/s]

@@ -19,6 +19,7 @@ from sim.excitation import record_excitation
 from tests.conftest import ROOT, SCENARIOS
 
 L0 = 1.2
+STIFFNESS = 450.0  # the synthetic leash + arm gives F / STIFFNESS under a pull [N/m]
 QUICK = IdentificationConfig(samples=512, window_stride_s=0.4)
 
 
@@ -57,7 +58,8 @@ def synthetic(alpha, beta1, beta2, noise, seconds=120.0, seed=0) -> Recording:
     r = taut_rates(qs, U(u[:, 0], u[:, 1], u[:, 2]), p)
     tension = beta1 * np.asarray(leash_speed(qs, r.x, r.y)) + beta2 + noise * rng.standard_normal(n)
     person = np.column_stack(person_position(qs))
-    return Recording(np.arange(n) * dt, q, u, np.ones(n, dtype=bool), tension, person)
+    distance = L0 + tension / STIFFNESS
+    return Recording(np.arange(n) * dt, q, u, np.ones(n, dtype=bool), tension, person, distance)
 
 
 def test_identification_recovers_known_model_parameters_exactly():
@@ -71,6 +73,7 @@ def test_identification_recovers_known_model_parameters_exactly():
     assert abs(res.sigma - 10.0) < 0.5
     assert abs(res.within_sigma - 0.683) < 0.03  # Gaussian noise: 68 % within one sigma
     assert res.robot_error_m < 0.01 and res.person_error_m < 0.01
+    assert abs(res.leash_stiffness - STIFFNESS) < 1.0
 
 
 @pytest.fixture(scope="module")
