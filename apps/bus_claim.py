@@ -29,9 +29,11 @@ class BusInUse(UserError):
     pass
 
 
-def claim_bus(url: str, claim_s: float = CLAIM_S) -> dict:
-    """Claim `url` for this launcher or raise BusInUse naming what was heard.
-    Returns this launcher's claim ({"pid", "claim_utime"}), which its heartbeat repeats."""
+def claim_bus(url: str, claim_s: float = CLAIM_S, *, expected: tuple[str, ...] = ()) -> dict:
+    """Claim `url` for this launcher or raise BusInUse naming what was heard. Heartbeats of the
+    processes named in `expected` belong on the bus (a real-robot launch may face a simulated
+    robot on it) and do not count. Returns this launcher's claim ({"pid", "claim_utime"}),
+    which its heartbeat repeats."""
     mine = {"pid": os.getpid(), "claim_utime": time.time_ns() // 1000}
     lc = lcm.LCM(with_receive_buffer(url))
     heard: list[tuple[str, dict]] = []
@@ -47,7 +49,7 @@ def claim_bus(url: str, claim_s: float = CLAIM_S) -> dict:
         if detail.get("pid") != mine["pid"]:
             heard.append((channel, detail))
 
-    for name in PROCESS_NAMES:
+    for name in (n for n in PROCESS_NAMES if n not in expected):
         lc.subscribe(status_channel(name), on_status)
     end = time.monotonic() + claim_s
     next_claim = 0.0

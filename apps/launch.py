@@ -220,7 +220,8 @@ def main(argv: Sequence[str] | None) -> int:
     if args.timeout is not None:
         scenario = dataclasses.replace(scenario, timeout_s=args.timeout)
     seed = scenario.seed if args.seed is None else args.seed
-    claim = claim_bus(args.lcm_url)
+    # With --real-robot, the robot side may be a simulated robot (hardware-in-the-loop tests).
+    claim = claim_bus(args.lcm_url, expected=("sim",) if args.real_robot else ())
     hardware = _hardware(args.hardware, args.real_robot)
     run_dir = new_run_dir(scenario.name, seed, Path(args.runs_dir))
     log_path = run_dir / LOG_NAME

@@ -41,6 +41,8 @@ INPUT_CHANNELS = tuple(
 SATURATED_TENSION_N = 500.0  # the load cell's full scale, what a saturated cell reads [N]
 TAMPER_KINDS = ("drop", "delay", "duplicate", "freeze", "saturate")
 AFTER_S = 3.0  # how long after the fault's window the outcome is still watched [s]
+END_WATCH_S = 2.0  # the stack keeps running this long after the outcome, so that a mission
+#                    ended by the fault (e.g. an unreachable goal) still shows the robot stop [s]
 
 
 @dataclass(frozen=True)
@@ -271,6 +273,7 @@ def run_lockstep_fault(
             problems = mission.peer_problems()
             if problems and "; ".join(problems) not in seen:
                 seen.append("; ".join(problems))
+    rt.run_for(END_WATCH_S)
     rt.stop()
     assert rt.recorded is not None
     rt.recorded = [m for m in rt.recorded if SERVICES[m[1]].logged]

@@ -80,8 +80,12 @@ def test_sensor_and_message_faults_keep_the_pair_clear_of_walls(name, tmp_path):
     assert row["tampered"] > 0 or name == "person_occluded_3s"
 
 
-@pytest.mark.parametrize("name", ["goal_in_wall", "goal_off_map"])
-def test_an_impossible_goal_stops_the_robot_and_says_why(name, tmp_path):
+@pytest.mark.parametrize(
+    ("name", "why"), [("goal_in_wall", "in collision"), ("goal_off_map", "off the map")]
+)
+def test_an_impossible_goal_stops_the_robot_and_says_why(name, why, tmp_path):
+    """A new goal that cannot be reached ends the mission as unreachable, with the reason."""
     row = _run(name, tmp_path)
     assert row["stop_latency_s"] is not None, row
-    assert _said(row, "degraded"), row["status_seen"]
+    assert row["outcome"] == "unreachable", row
+    assert "goal unreachable" in row["outcome_reason"] and why in row["outcome_reason"], row

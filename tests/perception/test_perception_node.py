@@ -35,6 +35,10 @@ from sim.config import CameraConfig
 from tests.conftest import SCENARIOS
 
 SPEED = 0.5  # robot speed along +x [m/s]
+TENSION = 15.85 + 109.8 * 0.8 * SPEED  # the taut model's tension at this speed [N]
+# The leash and the person's arm give under the pull, as the default sim person's do
+# (perception's `tracking.leash_stiffness` is identified from that person) [N/m].
+STIFFNESS = 450.0
 
 
 class World(Node):
@@ -62,7 +66,7 @@ class World(Node):
     def truth(self, t: float | None = None) -> tuple[tuple[float, float, float], tuple]:
         t = self.now() if t is None else t
         robot = (self.start.x + SPEED * t, self.start.y, self.start.theta)
-        return robot, (robot[0] - self.l0, robot[1])
+        return robot, (robot[0] - self.l0 - TENSION / STIFFNESS, robot[1])
 
     def on_gimbal(self, msg: gimbal_command_lcmt) -> None:
         self.pan, self.tilt = msg.pan, msg.tilt  # an ideal gimbal
@@ -122,7 +126,7 @@ class World(Node):
             return
         msg = leash_tension_lcmt()
         msg.utime = self.now_utime()
-        msg.tension = 15.85 + 109.8 * 0.8 * SPEED  # the taut model's tension at this speed
+        msg.tension = TENSION
         msg.valid = True
         self.publish("leash_tension", msg)
 
