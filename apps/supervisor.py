@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apps.processes import LaunchOptions, ProcessSpec
+from core.cli import USER_ERROR_EXIT
 
 #: Each process is single-threaded by design; math libraries' worker threads (which busy-wait
 #: between calls) would otherwise compete for the few cores with the other processes.
@@ -108,6 +109,11 @@ class Supervisor:
             if self.gave_up:
                 continue
             code = child.proc.poll()
+            if code == USER_ERROR_EXIT:  # its configuration is wrong: a restart cannot help
+                log = _log_path(self.run_dir, child.spec.name, child.restarts)
+                self._fail(child, "crashed", f"{child.spec.name}: {_last_line(log)}", now,
+                           restart=False)  # fmt: skip
+                continue
             if code is not None:
                 self._fail(child, "crashed", f"{child.spec.name} exited with code {code}", now)
                 continue
@@ -137,11 +143,15 @@ class Supervisor:
             return f"{name}: {Path(child.opts.log_path).name} not growing for {silent:.1f} s"
         return None
 
-    def _fail(self, child: Child, kind: str, detail: str, now: float) -> None:
+    def _fail(
+        self, child: Child, kind: str, detail: str, now: float, *, restart: bool = True
+    ) -> None:
         child.failure = detail
         self.record(kind, child.spec.name, detail)
         p = self.policy
-        if not child.spec.restartable:
+        if not restart:
+            self.gave_up = f"{detail} (a configuration error: not restarted)"
+        elif not child.spec.restartable:
             self.gave_up = f"{detail}; {child.spec.name} is not restarted"
         elif child.restarts >= p.max_restarts:
             self.gave_up = f"{detail}; it failed {child.restarts + 1} times, giving up"
@@ -223,9 +233,21 @@ def _pre_exec(priority: int) -> Callable[[], None]:
     return apply
 
 
+def _log_path(run_dir: Path, name: str, restart: int) -> Path:
+    return run_dir / (f"{name}.{restart}.log" if restart else f"{name}.log")
+
+
+def _last_line(path: Path) -> str:
+    """The last line a child wrote: a driver's one-line error says what is wrong."""
+    try:
+        lines = path.read_text(errors="replace").strip().splitlines()
+    except OSError:
+        return "exited with code 2 (no output)"
+    return lines[-1] if lines else "exited with code 2 (no output)"
+
+
 def _popen(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int) -> subprocess.Popen:
-    suffix = f".{restart}" if restart else ""
-    out = open(run_dir / f"{spec.name}{suffix}.log", "wb")  # noqa: SIM115  (closed with it)
+    out = open(_log_path(run_dir, spec.name, restart), "wb")  # noqa: SIM115  (closed with it)
     return subprocess.Popen(
         spec.argv(opts),
         stdout=out,

@@ -7,6 +7,8 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+USER_ERROR_EXIT = 2  # the exit status of a user's mistake (argparse's too)
+
 
 class UserError(Exception):
     """A mistake in what the user gave us (a file, an argument): reported as one line."""
@@ -18,7 +20,7 @@ def run_main(main: Callable[[Sequence[str] | None], int | None]) -> None:
         code = main(None)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        code = 2
+        code = USER_ERROR_EXIT
     except KeyboardInterrupt:
         code = 130
     sys.exit(code or 0)

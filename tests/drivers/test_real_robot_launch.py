@@ -136,7 +136,11 @@ def test_a_driver_that_fails_at_start_ends_the_mission_and_stops_the_rest(fake_r
         cwd=ROOT, capture_output=True, text=True, timeout=180,
     )  # fmt: skip
     assert done.returncode == 1
-    assert "crashed: process rplidar exited with code 2" in done.stdout, done.stdout[-2000:]
+    # A configuration error is not restarted: the mission fails at once, saying what is wrong.
+    why = f"rplidar: error: rplidar {board_port}: no RPLIDAR answer to GET_HEALTH"
+    assert f"crashed: {why}" in done.stdout, done.stdout[-2000:]
+    assert "restarting" not in done.stdout, done.stdout[-2000:]
+    assert "failed: " in done.stdout, done.stdout[-2000:]
     assert _drivers_alive(wrong) == []
     run_dir = Path(done.stdout.strip().splitlines()[-1])
     (line,) = (run_dir / "rplidar.log").read_text().strip().splitlines()
