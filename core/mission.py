@@ -147,9 +147,11 @@ class MissionNode(Node):
         self._planning_note = note
         count = int(detail.get("recovery_count", 0))
         recent = detail.get("recoveries", [])
+        start = 0.0 if self._start_utime is None else self._start_utime * 1e-6
         for r in recent[max(0, len(recent) - (count - self._recoveries_seen)) :]:
+            t = r.get("t", start) - start  # the node's clock, shown from the mission's start
             self.events.append(
-                f"planning: recovery {r.get('kind')} at t={r.get('t', 0.0):.1f}s: {r.get('reason')}"
+                f"planning: recovery {r.get('kind')} at t={t:.1f}s: {r.get('reason')}"
             )
         self._recoveries_seen = max(self._recoveries_seen, count)
 
