@@ -80,18 +80,22 @@ def _launch(scenario: Path, url: str, runs: Path, timeout_s: float, out: Path) -
                             start_new_session=True)  # fmt: skip
 
 
-def processes_on(url: str) -> list[str]:
-    """Command lines of live processes started with `url` (from /proc)."""
-    port = url.split(":")[2].split("?")[0]
+def live_command_lines() -> list[str]:
+    """The command line of every live process (from /proc), arguments joined by spaces."""
     found = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
-            args = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            found.append(cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace"))
         except OSError:
             continue
-        if f":{port}?" in args and "bench" not in args and "pytest" not in args:
-            found.append(args)
     return found
+
+
+def processes_on(url: str) -> list[str]:
+    """Command lines of live processes started with `url`."""
+    port = url.split(":")[2].split("?")[0]
+    return [a for a in live_command_lines()
+            if f":{port}?" in a and "bench" not in a and "pytest" not in a]  # fmt: skip
 
 
 def run_process_fault(fault: Fault, scenario_path: Path, url: str, runs: Path) -> dict:

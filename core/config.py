@@ -24,6 +24,13 @@ class ConfigError(UserError):
     """A configuration file with a missing, unknown or mistyped field."""
 
 
+def require_positive(obj: object, *names: str) -> None:
+    """Reject a zero or negative rate, size or mass when the YAML is read: it makes no sense."""
+    for name in names:
+        if not getattr(obj, name) > 0:
+            raise ValueError(f"{name} must be positive, got {getattr(obj, name)}")
+
+
 def load_yaml(path: str | Path) -> dict:
     path = Path(path)
     try:

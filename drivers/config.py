@@ -18,15 +18,9 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from core.config import ConfigError, from_dict, load_yaml
+from core.config import ConfigError, from_dict, load_yaml, require_positive
 
 DRIVER_NAMES = ("rplidar", "camera", "gimbal_leash")
-
-
-def _positive(obj: object, *names: str) -> None:
-    for name in names:
-        if not getattr(obj, name) > 0:
-            raise ValueError(f"{name} must be positive, got {getattr(obj, name)}")
 
 
 @dataclass(frozen=True)
@@ -46,8 +40,8 @@ class RplidarConfig:
     motor_dtr: bool = True  # drive the A1's motor through the adapter's DTR line
 
     def __post_init__(self) -> None:
-        _positive(self, "baud", "num_beams", "range_max", "poll_hz", "response_timeout_s")
-        _positive(self, "silent_timeout_s", "retry_s", "reset_wait_s")
+        require_positive(self, "baud", "num_beams", "range_max", "poll_hz", "response_timeout_s")
+        require_positive(self, "silent_timeout_s", "retry_s", "reset_wait_s")
 
 
 @dataclass(frozen=True)
@@ -82,7 +76,7 @@ class GimbalLeashConfig:
     retry_s: float = 1.0  # [s]
 
     def __post_init__(self) -> None:
-        _positive(self, "baud", "poll_hz", "hello_timeout_s", "silent_timeout_s", "retry_s")
+        require_positive(self, "baud", "poll_hz", "hello_timeout_s", "silent_timeout_s", "retry_s")
 
 
 @dataclass(frozen=True)
@@ -108,9 +102,9 @@ class CameraConfig:
     height: int = 480  # [px]
 
     def __post_init__(self) -> None:
-        _positive(self, "rate_hz", "gimbal_max_age_s", "width", "height")
+        require_positive(self, "rate_hz", "gimbal_max_age_s", "width", "height")
         if self.depth_scale is not None:
-            _positive(self, "depth_scale")
+            require_positive(self, "depth_scale")
 
 
 @dataclass(frozen=True)

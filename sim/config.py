@@ -10,14 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from core.config import from_dict
-
-
-def _require_positive(obj: object, *names: str) -> None:
-    """A zero or negative rate, size or mass makes no sense: reject it when the YAML is read."""
-    for name in names:
-        if not getattr(obj, name) > 0:
-            raise ValueError(f"{name} must be positive, got {getattr(obj, name)}")
+from core.config import from_dict, require_positive
 
 
 @dataclass(frozen=True)
@@ -50,7 +43,7 @@ class RobotConfig:
     gait_pitch: float = 0.01  # pitch amplitude while trotting [rad]
 
     def __post_init__(self) -> None:
-        _require_positive(
+        require_positive(
             self,
             "control_dt",
             "max_vx",
@@ -77,7 +70,7 @@ class LeashConfig:
     cell_dropout: float = 0.0  # probability a reading is sent invalid [-]
 
     def __post_init__(self) -> None:
-        _require_positive(self, "stiffness")
+        require_positive(self, "stiffness")
 
 
 @dataclass(frozen=True)
@@ -123,7 +116,7 @@ class PersonConfig:
     body_radius: float = 0.225  # rendered/occluding body radius (0.45 m wide) [m]
 
     def __post_init__(self) -> None:
-        _require_positive(
+        require_positive(
             self,
             "mass",
             "resistance",
@@ -176,7 +169,7 @@ class LidarConfig:
     dropout: float = 0.02  # probability of a missing return per beam [-]
 
     def __post_init__(self) -> None:
-        _require_positive(self, "num_beams", "range_max")
+        require_positive(self, "num_beams", "range_max")
 
 
 @dataclass(frozen=True)
@@ -197,7 +190,7 @@ class CameraConfig:
     azimuth_oversample: float = 2.0  # wall rays per image column [-]
 
     def __post_init__(self) -> None:
-        _require_positive(self, "width", "height", "hfov_deg", "depth_max", "azimuth_oversample")
+        require_positive(self, "width", "height", "hfov_deg", "depth_max", "azimuth_oversample")
         if self.hfov_deg >= 170:
             raise ValueError(
                 f"hfov_deg must be below 170 for a pinhole camera, got {self.hfov_deg}"
@@ -242,7 +235,7 @@ class RatesConfig:
     ground_truth: float = 50.0  # [Hz]
 
     def __post_init__(self) -> None:
-        _require_positive(self, *(f.name for f in fields(self)))
+        require_positive(self, *(f.name for f in fields(self)))
 
 
 @dataclass(frozen=True)

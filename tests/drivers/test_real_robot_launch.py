@@ -17,6 +17,7 @@ from pathlib import Path
 import lcm
 import pytest
 
+from bench.fault_processes import live_command_lines
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA, private_lcm_url
 
@@ -54,16 +55,8 @@ def _launch(url: str, hw: Path, runs: Path, *extra: str) -> list[str]:
 
 
 def _drivers_alive(hw: Path) -> list[str]:
-    """Live processes started with this hardware file (from /proc)."""
-    found = []
-    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
-        try:
-            args = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-        if f"--hardware {hw}" in args and "apps.launch" not in args:
-            found.append(args)
-    return found
+    """Live processes started with this hardware file."""
+    return [a for a in live_command_lines() if f"--hardware {hw}" in a and "apps.launch" not in a]
 
 
 def _heartbeats(log_path: Path) -> dict[str, list[process_status_lcmt]]:
