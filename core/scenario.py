@@ -153,15 +153,15 @@ class Scenario:
             ("person", px, py, self.model.person_radius),
         ):
             if not (x_min <= x < x_max and y_min <= y < y_max):
-                out.append(f"the {who} starts at ({x:.2f}, {y:.2f}), outside the map")
-            elif (clearance := float(grid.distance_at(x, y, blocked=True))) < radius:
+                out.append(f"the {who} starts off the map at ({x:.2f}, {y:.2f})")
+            elif (clearance := float(grid.distance_at(x, y, blocked=True))) <= radius:
                 out.append(
                     f"the {who} starts inside a wall at ({x:.2f}, {y:.2f}): {clearance:.2f} m "
                     f"from the nearest obstacle, its radius is {radius:.2f} m"
                 )
         s = np.linspace(0.0, 1.0, LEASH_SAMPLES)
         lx, ly = px + s * (self.start.x - px), py + s * (self.start.y - py)
-        if not out and grid.is_occupied(lx, ly).any():
+        if grid.is_occupied(lx, ly).any():
             out.append("the leash from the person to the robot crosses a wall at the start")
         return out
 

@@ -25,7 +25,7 @@ def test_every_scenario_loads_and_its_start_is_valid(name):
     first = path.read_text().splitlines()[0]
     assert first.startswith("# ") and len(first) > 20, "the first line says what it tests"
     grid = OccupancyGrid.load(s.map_path)
-    assert catalog.start_problems(s, grid) == []
+    assert s.start_problems(grid) == []
     assert grid.distance_at(s.goal.x, s.goal.y, blocked=True) > s.model.person_radius
 
 
@@ -53,14 +53,14 @@ def test_start_problems_are_found():
     s = Scenario.load(BUNDLED["door_straight_080"])
     grid = OccupancyGrid.load(s.map_path)
     in_wall = dataclasses.replace(s, start=Pose2(6.9, 6.0, 0.0))  # robot in the door's wall
-    assert any("robot" in p for p in catalog.start_problems(in_wall, grid))
+    assert any("robot" in p for p in in_wall.start_problems(grid))
     # robot just past the wall, person behind it in the start room: the leash crosses the wall
     # (the door is at y 3.6-4.4)
     through = dataclasses.replace(s, start=Pose2(7.5, 6.0, 0.0))
-    problems = catalog.start_problems(through, grid)
+    problems = through.start_problems(grid)
     assert any("leash" in p for p in problems)
     off = dataclasses.replace(s, start=Pose2(-3.0, 4.0, 0.0))
-    assert any("off the map" in p for p in catalog.start_problems(off, grid))
+    assert any("off the map" in p for p in off.start_problems(grid))
 
 
 def test_catalog_errors_name_the_problem(tmp_path):
