@@ -62,8 +62,16 @@ class LocalMpcConfig:
     free_final_time: bool = False  # fast formulation only; the paper's is always free
     # A global plan without time stamps is followed at this speed along its arc length [m/s]
     reference_speed: float = 0.6
+    # "gauss-newton": warm starts use the cost's Hessian (constant) for the Lagrangian's, less
+    # time per iteration at about the same counts (bench.local_planning); "exact": always
+    # the exact one (cold starts always do: the approximation needs 2-3x more iterations)
+    hessian: str = "gauss-newton"
     jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
+    # A schedule that failed at the previous solve is tried again with this few: in the
+    # guided loop one failed 30 iterations at every solve for 2 s at the side door while the
+    # next candidate converged in 2-4; a solvable one takes fewer [-]
+    retry_max_iterations: int = 5
     # A cold start (first solve, or after a failure) needs more: with the input-rate bounds,
     # 37 iterations from a slack pair short of its goal and 64 to back a taut robot up
     # toward its person were measured (a 30-iteration cap once failed forever). A late cold
@@ -83,6 +91,8 @@ class LocalMpcConfig:
     def __post_init__(self) -> None:
         if self.knots < 2:
             raise ValueError("knots must be at least 2")
+        if self.hessian not in ("gauss-newton", "exact"):
+            raise ValueError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if not 0 < self.min_horizon_s <= self.horizon_s <= self.max_horizon_s:
             raise ValueError("need 0 < min_horizon_s <= horizon_s <= max_horizon_s")
 

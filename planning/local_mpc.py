@@ -85,6 +85,7 @@ from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
+GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
 CACHE_DIR = Path(__file__).resolve().parents[1] / "build" / "mpc"  # compiled NLPs (jit)
 
 
@@ -358,6 +359,26 @@ def build_nlp(
     )
 
 
+def gauss_newton_hessian(problem: dict) -> ca.Function:
+    """The Lagrangian's Hessian without the constraints' curvature: lam_f times the cost's
+    (constant: the cost is quadratic) Hessian, plus a diagonal that keeps the steps of the
+    variables the cost does not weigh short (a Levenberg-Marquardt term; with 1e-6 IPOPT
+    wandered for 100+ iterations from a cold start). The exact Hessian differentiates the
+    RK4 shooting twice (67k SX instructions, ~2 ms a call, measured); this one costs
+    nothing to evaluate. Used for warm starts only: from one, IPOPT takes as many iterations
+    with it as with the exact one (bench.local_planning); cold starts take 2-3x more."""
+    x, p, f, g = problem["x"], problem["p"], problem["f"], problem["g"]
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+    hess = lam_f * ca.hessian(f, x)[0] + GN_REGULARISATION * ca.SX.eye(x.numel())
+    return ca.Function(
+        "nlp_hess_l",
+        [x, p, lam_f, lam_g],
+        [ca.triu(hess)],
+        ["x", "p", "lam_f", "lam_g"],
+        ["triu_hess_gamma_x_x"],
+    )
+
+
 class MpcBase:
     """Reference, obstacle selection, checks and packaging shared by both formulations."""
 
@@ -376,6 +397,7 @@ class MpcBase:
         self.control = control or ControlConfig()  # its limiter bounds the input rates
         self._selector: ObstacleSelector | None = None
         self._prev: _Previous | None = None
+        self._failed: list[np.ndarray] = []  # schedules the last solve tried in vain
         self._ref_key: int | None = None
         self._ref_index = 0
         self.nlp = self._build_nlp()
@@ -384,6 +406,7 @@ class MpcBase:
     def reset(self) -> None:
         """Forget the warm start and the progress along the reference."""
         self._prev = None
+        self._failed = []
         self._ref_key = None
         self._ref_index = 0
 
@@ -669,12 +692,21 @@ class MpcBase:
         return np.vstack([q, ahead_q]), modes.astype(float)
 
 
-def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool, realtime: bool) -> dict:
+def _same_schedule(a: np.ndarray, b: np.ndarray) -> bool:
+    """`a` is `b`, or `b` one knot later (the horizon moved on by about a knot)."""
+    return bool(np.array_equal(a, b) or np.array_equal(a[:-1], b[1:]))
+
+
+def fast_solver_options(
+    cfg: LocalMpcConfig, *, warm: bool, realtime: bool, retry: bool = False
+) -> dict:
     """IPOPT options measured fastest on bench/local_planning: loose tolerances suffice (a plan
     is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
-    caps always; a wall-clock limit only in real time."""
+    caps always (`retry`: the smaller one of a schedule that failed last time); a wall-clock
+    limit only in real time."""
+    warm_cap = cfg.retry_max_iterations if retry else cfg.max_iterations
     opts: dict = {
-        "ipopt.max_iter": cfg.max_iterations if warm else cfg.cold_max_iterations,
+        "ipopt.max_iter": warm_cap if warm else cfg.cold_max_iterations,
         "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-2,
         "ipopt.acceptable_iter": 2,
@@ -715,6 +747,17 @@ class FastLocalPlanner(MpcBase):
             free_time=self.cfg.free_final_time,
             base_options=QUIET_IPOPT,
         )
+
+    @functools.cached_property
+    def _warm_hessian(self) -> dict:
+        """Solver options for warm starts: the Gauss-Newton Hessian when configured."""
+        if self.cfg.hessian != "gauss-newton":
+            return {}
+        return {"hess_lag": gauss_newton_hessian(self.nlp.problem)}
+
+    def _solver(self, *, warm: bool, realtime: bool, retry: bool = False) -> ca.Function:
+        opts = fast_solver_options(self.cfg, warm=warm, realtime=realtime, retry=retry)
+        return self.nlp.solver({**opts, **self._warm_hessian} if warm else opts)
 
     @functools.cached_property
     def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -834,18 +877,20 @@ class FastLocalPlanner(MpcBase):
         lay = self.nlp.layout
         warm = self._warm_guess(q, t_now, horizon)
         t_guess = horizon if lay.free_time else None
-        solver = self.nlp.solver(
-            fast_solver_options(self.cfg, warm=warm is not None, realtime=realtime)
-        )
+        solver = self._solver(warm=warm is not None, realtime=realtime)
+        retry = self._solver(warm=warm is not None, realtime=realtime, retry=True)
         best: LocalPlanResult | None = None
         best_lam: tuple = ()
         tried, iters, reasons = 0, 0, []
         target = along[-1]
         h = horizon / self.cfg.knots
+        failed: list[np.ndarray] = []
         for schedule in self.schedules(q, mode, target, knot_modes, h, u_now):
             if best is not None and tried >= self.cfg.max_schedules:
                 break
             tried += 1
+            again = any(_same_schedule(schedule, f) for f in self._failed)
+            solver_k = retry if again and warm is not None else solver
             guess = warm if warm is not None else self._guess(q, along, horizon, schedule, u_now)
             x0 = self._pack_guess(lay, guess, u_now, schedule, t_guess)
             lbx, ubx, lbg, ubg = self.schedule_bounds(schedule)
@@ -859,11 +904,12 @@ class FastLocalPlanner(MpcBase):
             }
             if warm is not None and self._prev is not None:
                 args["lam_g0"], args["lam_x0"] = self._prev.lam_g, self._prev.lam_x
-            sol = solver(**args)
-            stats = solver.stats()
+            sol = solver_k(**args)
+            stats = solver_k.stats()
             iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
-                reasons.append(stats["return_status"])
+                reasons.append(str(stats["return_status"]))
+                failed.append(schedule)
                 continue
             cost = float(sol["f"])
             if best is None or cost < best.cost:
@@ -875,6 +921,7 @@ class FastLocalPlanner(MpcBase):
                 )
                 best.details["obstacle_slack_m"] = slack
                 best_lam = (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel())
+        self._failed = failed
         if best is None:
             reason = "solver failed: " + ", ".join(reasons)
             return LocalPlanResult.failed(self.name, reason, iters)
