@@ -39,7 +39,7 @@ $(TYPES_STAMP): $(STAMP) $(LCM_SRC)
 	$(BIN)/lcm-gen -p --ppath lcmtypes $(LCM_SRC)
 	rm -rf build/java && mkdir -p build/java
 	$(BIN)/lcm-gen -j --jpath build/java $(LCM_SRC)
-	javac -nowarn -cp $$($(PY) -m core.lcm_tools jar-path) -d build/java build/java/lcmtypes/*.java
+	javac -nowarn -cp $$($(PY) -m runtime.lcm_tools jar-path) -d build/java build/java/lcmtypes/*.java
 	jar cf $(JAR) -C build/java .
 	touch $@
 
@@ -56,7 +56,7 @@ run-lockstep: $(RUN_DEPS)
 	$(PY) -m apps.run_lockstep --scenario $(SCENARIO) --seed $(SEED) $(RUN_FLAGS) $(ARGS)
 
 spy: $(TYPES_STAMP)
-	CLASSPATH=$(JAR):$$($(PY) -m core.lcm_tools jar-path) $(BIN)/lcm-spy --lcm-url='$(LCM_URL)'
+	CLASSPATH=$(JAR):$$($(PY) -m runtime.lcm_tools jar-path) $(BIN)/lcm-spy --lcm-url='$(LCM_URL)'
 
 bench: $(TYPES_STAMP)
 	$(PY) -m bench.all

@@ -1,6 +1,6 @@
 """Build a ROS map_server map (PGM + YAML) and the estimated trajectory (CSV) from a CARMEN
 `.clf` / `.clf.bz2` log or an LCM log of a run (`lidar_scan` + `state_estimator`), by
-incremental scan matching with loop closure (`perception.mapping`).
+incremental scan matching with loop closure (`mapping.slam`).
 
     python -m apps.build_map INPUT --out DIR/map.yaml [--trajectory PATH] [--resolution M]
 """
@@ -11,9 +11,8 @@ import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
-from core.cli import UserError, parser, run_main
-from perception.carmen import load_clf
-from perception.mapping import (
+from mapping.carmen import load_clf
+from mapping.slam import (
     MappingConfig,
     Progress,
     build_trajectory,
@@ -22,6 +21,7 @@ from perception.mapping import (
     render_map,
     write_trajectory,
 )
+from runtime.cli import UserError, parser, run_main
 
 
 def _is_carmen(path: Path) -> bool:

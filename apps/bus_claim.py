@@ -15,11 +15,11 @@ import time
 
 import lcm
 
-from core.cli import UserError
-from core.lcm_tools import with_receive_buffer
-from core.node import NodeState
-from core.services import PROCESS_NAMES, status_channel
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from runtime.cli import UserError
+from runtime.lcm_tools import with_receive_buffer
+from runtime.node import NodeState
+from runtime.services import PROCESS_NAMES, status_channel
 
 CLAIM_S = 1.5  # longer than the 1 Hz heartbeat period of a running stack [s]
 CLAIM_PERIOD_S = 0.2

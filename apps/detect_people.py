@@ -14,7 +14,6 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from core.cli import UserError, parser, run_main
 from perception.person_detection import (
     CameraIntrinsics,
     FloorFrame,
@@ -22,6 +21,7 @@ from perception.person_detection import (
     decode_depth_png,
     fit_floor,
 )
+from runtime.cli import UserError, parser, run_main
 
 
 def main(argv: Sequence[str] | None) -> int:

@@ -7,13 +7,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from apps.report import log_path_of
-from core.cli import parser, run_main
-from core.model import ModelParams
-from core.scenario import Scenario
+from domain.model import ModelParams
+from domain.scenario import Scenario
+from evaluation.run_folder import MCAP_NAME, log_path_of
+from runtime.cli import parser, run_main
 from viz.mcap_export import export_mcap
-
-MCAP_NAME = "run.mcap"
 
 
 def main(argv: Sequence[str] | None) -> int:

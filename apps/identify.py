@@ -1,5 +1,5 @@
 """`python -m apps.identify LOG --out DIR [--model-scenario S]`: identify alpha, beta1, beta2 and
-sigma from a recorded run (core.identification; record one with `python -m sim.excitation`),
+sigma from a recorded run (evaluation.identification; record one with `python -m sim.excitation`),
 print them beside the paper's figures, and write `identification.json` and plots to DIR."""
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from core.cli import UserError, parser, run_main
-from core.identification import (
+from domain.model import ModelParams
+from domain.scenario import Scenario
+from evaluation.identification import (
     IdentificationConfig,
     Result,
     identify,
@@ -25,8 +26,7 @@ from core.identification import (
     read_log,
     speed_along_leash,
 )
-from core.model import ModelParams
-from core.scenario import Scenario
+from runtime.cli import UserError, parser, run_main
 
 PAPER = {
     "alpha": (0.8, 0.8, 0.6, 0.8),

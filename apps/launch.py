@@ -30,24 +30,30 @@ import lcm
 import yaml
 
 from apps.bus_claim import claim_bus
-from apps.export_mcap import MCAP_NAME
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
-from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
-from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
 from apps.supervisor import Supervisor
 from apps.view import keep_view_open, start_view_process, stop_view_process
-from core.cli import UserError, parser, run_main
-from core.config import load_yaml
-from core.lcm_tools import DEFAULT_LCM_URL
-from core.mission import MissionNode, Outcome
-from core.occupancy_map import OccupancyGrid
-from core.runtime_process import ProcessRuntime
-from core.scenario import Scenario
+from domain.config import load_yaml
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from drivers.config import Hardware
+from evaluation.mission import MissionNode, Outcome
+from evaluation.run_folder import (
+    LOG_NAME,
+    MCAP_NAME,
+    RUNS_DIR,
+    new_run_dir,
+    summary_lines,
+    write_report,
+    write_run_info,
+)
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from runtime.cli import UserError, parser, run_main
+from runtime.lcm_tools import DEFAULT_LCM_URL
+from runtime.process import ProcessRuntime
 from viz.mcap_export import export_mcap
 
 DISPLAY_RATE_HZ = 1.0

@@ -7,9 +7,9 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from core.lcm_tools import lcm_tool, with_receive_buffer
-from core.services import SERVICES
 from drivers.config import DRIVER_NAMES
+from runtime.lcm_tools import lcm_tool, with_receive_buffer
+from runtime.services import SERVICES
 
 
 @dataclass(frozen=True)

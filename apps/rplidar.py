@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from core.cli import run_main
 from drivers.cli import driver_config, driver_parser, run_driver
 from drivers.config import RplidarConfig
 from drivers.rplidar import RplidarNode
+from runtime.cli import run_main
 
 
 def main(argv: Sequence[str] | None) -> int:

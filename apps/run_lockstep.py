@@ -4,23 +4,29 @@ time, for batch evaluation. Leaves the same run folder as `make run-robot`."""
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from apps.export_mcap import MCAP_NAME
-from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.stack import build_nodes, validate_sections
 from apps.view import forward_lockstep, keep_view_open, start_view_process, stop_view_process
-from core.cli import parser, run_main
-from core.lcm_tools import DEFAULT_LCM_URL
-from core.mission import MissionNode
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.services import SERVICES
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from evaluation.mission import MissionNode
+from evaluation.run_folder import (
+    LOG_NAME,
+    MCAP_NAME,
+    RUNS_DIR,
+    new_run_dir,
+    summary_lines,
+    write_report,
+    write_run_info,
+)
+from runtime.cli import parser, run_main
+from runtime.lcm_tools import DEFAULT_LCM_URL
+from runtime.lockstep import LockstepRuntime
+from runtime.services import SERVICES
 from viz.mcap_export import export_mcap
 
 PROGRESS_EVERY_S = 5.0  # simulated seconds between progress lines
@@ -76,11 +82,6 @@ def run_mission(
     return LockstepResult(
         mission.outcome, mission.outcome_reason, run_dir, metrics, wall, mission.progress.elapsed_s
     )
-
-
-def write_run_info(run_dir: Path, scenario: Scenario, seed: int, runtime: str, **extra) -> None:
-    info = {"scenario": str(scenario.path.resolve()), "seed": seed, "runtime": runtime, **extra}
-    (run_dir / "run.json").write_text(json.dumps(info, indent=2))
 
 
 def main(argv: Sequence[str] | None) -> int:

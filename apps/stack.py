@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from core.cli import UserError
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from runtime.cli import UserError
+from runtime.node import Node
 
 
 def validate_sections(scenario: Scenario) -> None:

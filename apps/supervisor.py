@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apps.processes import LaunchOptions, ProcessSpec
-from core.cli import USER_ERROR_EXIT
+from runtime.cli import USER_ERROR_EXIT
 
 #: Each process is single-threaded by design; math libraries' worker threads (which busy-wait
 #: between calls) would otherwise compete for the few cores with the other processes.

@@ -25,15 +25,15 @@ from urllib.parse import quote
 
 import lcm
 
-from apps.report import log_path_of
-from core.cli import UserError, parser, run_main
-from core.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
-from core.mission_log import iter_events
-from core.model import ModelParams
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.services import SERVICES
+from domain.model import ModelParams
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from evaluation.mission_log import iter_events
+from evaluation.run_folder import log_path_of
+from runtime.cli import UserError, parser, run_main
+from runtime.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
+from runtime.lockstep import LockstepRuntime
+from runtime.services import SERVICES
 from viz.scene import DRAWN_CHANNELS, Thinning
 
 WEB_PORT, GRPC_PORT = 9090, 9876  # Rerun's own defaults

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.mission_metrics import summary_stats
+from evaluation.mission_metrics import summary_stats
 
 OUT_DIR = Path(__file__).resolve().parent / "out"
 

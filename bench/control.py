@@ -44,13 +44,13 @@ import numpy as np
 
 from bench.common import print_table, stats_ms, write_json
 from control.safety import Override
-from core.lcm_tools import lcm_url
-from core.node import wall_utime
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.lcm_tools import lcm_url
+from runtime.node import wall_utime
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper_doorway" / "scenario.yaml"

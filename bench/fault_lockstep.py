@@ -18,17 +18,17 @@ from pathlib import Path
 
 import numpy as np
 
-from apps.report import LOG_NAME, write_report
 from apps.stack import build_nodes
-from core.mission import MissionNode
-from core.mission_log import MissionLog
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Goal, Scenario
-from core.services import SERVICES
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Goal, Scenario
+from evaluation.mission import MissionNode
+from evaluation.mission_log import MissionLog
+from evaluation.run_folder import LOG_NAME, write_report
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
+from runtime.services import SERVICES
 from sim.node import SimNode
 
 STILL = 0.05  # the robot counts as stopped below this true speed [m/s]

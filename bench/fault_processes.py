@@ -26,8 +26,8 @@ import numpy as np
 
 from bench.fault_lockstep import STILL, Fault, log_integrity
 from control.gamepad import from_gamepad
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt

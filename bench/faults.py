@@ -26,8 +26,8 @@ from pathlib import Path
 from bench.common import machine, write_json
 from bench.fault_lockstep import GARBAGE_KINDS, INPUT_CHANNELS, Fault, run_lockstep_fault
 from bench.fault_processes import run_process_fault
-from core.lcm_tools import lcm_url
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from runtime.lcm_tools import lcm_url
 
 ROOT = Path(__file__).resolve().parents[1]
 #: open_room: a short mission, so the whole table runs in reasonable time on a shared machine.

@@ -20,14 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import print_table, stats_ms, write_json
-from core.cli import parser, run_main
-from core.config import load_yaml
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.config import load_yaml
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.astar_baseline import astar_baseline
 from planning.footprint import Footprint
 from planning.global_planner import GlobalPath, GlobalPlannerConfig, PersonGoal, plan_global
 from planning.person_reach import PersonReach
+from runtime.cli import parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOM_SIZE = 20.0  # the p95 target holds for maps up to this size [m]

@@ -5,7 +5,7 @@ time, cold) on the same states, with variants of the fast one on their own close
 
 The states come from a closed loop: the global planner's path from the scenario start, the
 fast planner replanning at 10 Hz, its input executed through control's acceleration limiter
-at 100 Hz and core.model.step (slack phases included where the path has them). The fast
+at 100 Hz and domain.model.step (slack phases included where the path has them). The fast
 planner's times are those of that loop (warm-started, as in the node); every
 `--paper-every`-th state is also solved by the fast planner cold and by the paper-faithful
 one. Solves run with iteration budgets only (lockstep mode), so the table measures the
@@ -26,14 +26,14 @@ import numpy as np
 from bench.common import print_table, stats_ms, write_json
 from control.config import ControlConfig
 from control.plan_follower import AccelLimiter
-from core.cli import parser, run_main
-from core.model import TAUT, Q, U, person_position, step
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.model import TAUT, Q, U, person_position, step
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.config import PlanningConfig
 from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
+from runtime.cli import parser, run_main
 
 PERIOD = 0.1  # the node's replanning period [s]
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_doorway"

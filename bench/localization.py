@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import print_table, stats_ms, write_json
-from core.cli import parser, run_main
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, relative
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, relative
+from evaluation.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
 from perception.localization import STATUS_OK, LocalizationConfig, Localizer
 from perception.scan_matching import scan_to_points
-from perception.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
+from runtime.cli import parser, run_main
 
 MAP = Path(__file__).resolve().parents[1] / "scenarios" / "paper_doorway" / "map.yaml"
 START = (4.0, 4.7, 0.0)
@@ -87,7 +87,7 @@ def run_sim_world(steps: int, seed: int, config: LocalizationConfig) -> dict | N
     noise, its drifting leg odometry at 500 Hz, the person it pulls), driven down the corridor
     by a small steering law; None when the sim package is not there."""
     try:
-        from core.scenario import Scenario
+        from domain.scenario import Scenario
         from sim.robot import Command
         from sim.world import World
     except ImportError:

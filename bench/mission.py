@@ -19,7 +19,7 @@ import numpy as np
 
 from apps.run_lockstep import run_mission
 from bench.common import print_table, write_json
-from core.scenario import Scenario
+from domain.scenario import Scenario
 
 DOORWAY_X = (12.5, 16.0)  # robot x range of a slack phase "at the second doorway" [m]
 TARGET_S, AIM_S = 75.0, 60.0

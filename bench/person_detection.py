@@ -24,17 +24,17 @@ import cv2
 import numpy as np
 
 from bench.common import print_table, stats_ms, time_calls, write_json
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.se2 import transform_points
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from domain.se2 import transform_points
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 from perception.node import PerceptionNode
 from perception.person_detection import CameraIntrinsics, FloorFrame, PersonDetector, fit_floor
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from sim.camera import DepthCamera
 from sim.config import CameraConfig
 from sim.node import SimNode

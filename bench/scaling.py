@@ -22,12 +22,12 @@ import numpy as np
 from bench.common import OUT_DIR, print_table, stats_ms, write_json
 from bench.executors import LocalExecutor
 from bench.suite_job import run_job
-from core.cli import UserError, parser, run_main
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.config import PlanningConfig
 from planning.global_planner import PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
+from runtime.cli import UserError, parser, run_main
 from scenarios import catalog
 from scenarios.draw_maps import draw
 

@@ -25,9 +25,9 @@ import numpy as np
 from bench.common import OUT_DIR, machine, write_json
 from bench.executors import EXECUTORS, ExecutorUnavailable, make_executor
 from bench.suite_job import PLANNERS, run_job
-from core.cli import UserError, parser, run_main
-from core.config import ConfigError
-from core.scenario import Scenario
+from domain.config import ConfigError
+from domain.scenario import Scenario
+from runtime.cli import UserError, parser, run_main
 from scenarios import catalog
 from sim.config import PERSON_PROFILES
 

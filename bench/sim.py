@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from bench.common import print_table, stats_ms, time_calls, write_json
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from runtime.lockstep import LockstepRuntime
 from sim.node import SimNode
 from sim.robot import Command, gamepad_from_command
 from sim.world import World

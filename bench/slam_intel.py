@@ -1,4 +1,4 @@
-"""Real-data check of the mapping pipeline (issue 4): run `perception.mapping` on a CARMEN log
+"""Real-data check of the mapping pipeline (issue 4): run `mapping.slam` on a CARMEN log
 (default the Intel Research Lab log) and score the trajectory with the Kümmerle et al. (2009)
 relations metric, beside the published figures and the raw odometry.
 
@@ -15,9 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from bench.common import print_table, write_json
-from core.cli import UserError, parser, run_main
-from perception.carmen import load_clf, load_relations, relations_error
-from perception.mapping import (
+from mapping.carmen import load_clf, load_relations, relations_error
+from mapping.slam import (
     MappingConfig,
     Progress,
     build_trajectory,
@@ -25,6 +24,7 @@ from perception.mapping import (
     render_map,
     write_trajectory,
 )
+from runtime.cli import UserError, parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_LOG = ROOT.parent / "shared" / "data" / "real" / "lidar" / "intel.clf.bz2"

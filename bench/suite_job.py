@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from apps.run_lockstep import run_mission
-from core.identification import IdentificationConfig, prediction_errors, read_log
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from evaluation.identification import IdentificationConfig, prediction_errors, read_log
 
 PLANNERS = ("default", "rigid", "paper")
 ROW_MARK = "SUITE-ROW "  # the job's result line on stdout
@@ -72,7 +72,8 @@ def configured(scenario: Scenario, planner: str, profile: str | None) -> Scenari
 
 def person_prediction_error_m(log_path: Path, scenario: Scenario) -> float:
     """RMS error [m] of the planner's model predicting the person 1 s ahead over the run's taut
-    windows (core.identification; NaN without any): how far the person strays from the model."""
+    windows (evaluation.identification; NaN without any): how far the person strays from the
+    model."""
     l0 = scenario.model.leash_length
     try:
         rec = read_log(log_path, l0)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from core.model import U
+from domain.model import U
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 
 ROBOT_DEADBAND = 0.075  # Cheetah-Software DesiredStateCommand deadband, per stick axis

@@ -29,14 +29,14 @@ from control.safety import (
     clamp_to_limits,
 )
 from control.timing import RollingWindow
-from core.model import ModelParams, U
-from core.node import Node, NodeState
-from core.scenario import Scenario
+from domain.model import ModelParams, U
+from domain.scenario import Scenario
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.node import Node, NodeState
 
 #: Overrides that are normal operation, not a degraded stack.
 _NORMAL = {
@@ -109,7 +109,7 @@ class ControlNode(Node):
         self.hybrid = msg
 
     def on_robot_state(self, msg: state_estimator_lcmt) -> None:
-        self.robot = msg  # its liveness (core.health) is what the safety layer checks
+        self.robot = msg  # its liveness (runtime.health) is what the safety layer checks
 
     def on_estop(self, msg: estop_lcmt) -> None:
         self.estop.on_message(msg.engage, msg.release, msg.source)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.model import U
+from domain.model import U
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 
 ZERO = U(0.0, 0.0, 0.0)

@@ -29,7 +29,7 @@ import numpy as np
 
 from control.config import ControlConfig
 from control.plan_follower import Plan
-from core.model import ModelParams, U
+from domain.model import ModelParams, U
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 

@@ -16,12 +16,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.node import Node, NodeState
 from drivers import DeviceError
 from drivers.calibration import Intrinsics, load_intrinsics
 from drivers.config import CameraConfig
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
+from runtime.node import Node, NodeState
 from sim.camera import DepthCamera
 
 RETRY_S = 1.0  # wait before reopening a camera that stopped delivering [s]

@@ -8,13 +8,13 @@ import argparse
 import dataclasses
 from typing import TypeVar
 
-from core.cli import UserError, parser
-from core.config import from_dict
-from core.lcm_tools import DEFAULT_LCM_URL
-from core.runtime_process import ProcessRuntime
+from domain.config import from_dict
 from drivers.camera import CameraNode
 from drivers.config import Hardware
 from drivers.serial_driver import SerialDriver, start_or_fail
+from runtime.cli import UserError, parser
+from runtime.lcm_tools import DEFAULT_LCM_URL
+from runtime.process import ProcessRuntime
 
 T = TypeVar("T")
 

@@ -1,6 +1,6 @@
 """The hardware file: which drivers run on the real robot, their devices, baud rates and
 calibration (`config/hardware.yaml` is the documented example). Validated like a scenario
-(`core.config`): a typo or a wrong type stops with one line naming the file and the key.
+(`domain.config`): a typo or a wrong type stops with one line naming the file and the key.
 
     rplidar: {port: /dev/ttyUSB0, baud: 115200}
     camera: {source: openni2, intrinsics: kinect.xml}
@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from core.config import ConfigError, from_dict, load_yaml, require_positive
+from domain.config import ConfigError, from_dict, load_yaml, require_positive
 
 DRIVER_NAMES = ("rplidar", "camera", "gimbal_leash")
 

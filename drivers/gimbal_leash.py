@@ -18,7 +18,6 @@ from collections.abc import Callable
 
 import serial
 
-from core.node import NodeState
 from drivers import DeviceError
 from drivers import gimbal_leash_protocol as glp
 from drivers.config import GimbalLeashConfig, TensionCalibration
@@ -26,6 +25,7 @@ from drivers.serial_driver import SerialDriver
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
+from runtime.node import NodeState
 
 HELLO_REPEAT_S = 0.5  # ask `$Q` again this often until the board answers [s]
 

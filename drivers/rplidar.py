@@ -17,7 +17,6 @@ import math
 
 import serial
 
-from core.node import NodeState
 from drivers.config import RplidarConfig
 from drivers.rplidar_protocol import (
     CMD_GET_HEALTH,
@@ -40,6 +39,7 @@ from drivers.rplidar_protocol import (
 from drivers.scan_assembly import Revolution, RevolutionAssembler
 from drivers.serial_driver import SerialDriver
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
+from runtime.node import NodeState
 
 STOP_DRAIN_S = 0.05  # after STOP, bytes already on the wire still arrive [s]
 

@@ -16,8 +16,8 @@ from typing import Protocol
 
 import serial
 
-from core.node import Node, NodeState
 from drivers import DeviceError
+from runtime.node import Node, NodeState
 
 STARTUP_POLL_S = 0.005  # [s]
 

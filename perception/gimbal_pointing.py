@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from core.se2 import wrap_angle
+from domain.se2 import wrap_angle
 from perception.config import GimbalPointingConfig
 
 

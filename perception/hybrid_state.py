@@ -4,7 +4,7 @@ q = (x, y, theta, phi, l) from the localized robot pose and the tracked person: 
 vector e_l = (cos(theta - phi), sin(theta - phi)) points from the person to the robot, so
 psi = atan2(y - y_h, x - x_h), phi = theta - psi (0 = straight behind) and l = |x - x_h|,
 clipped to l0 (and set to l0 when taut: the model's taut mode has l = l0). This inverts
-`core.model.person_position`.
+`domain.model.person_position`.
 
 The mode comes from the load cell, low-pass filtered, against F_bar with a hysteresis band
 (taut above F_bar + h, slack below F_bar - h), and from the geometry: taut also needs the person
@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from core.model import SLACK, TAUT, ModelParams
-from core.se2 import wrap_angle
+from domain.model import SLACK, TAUT, ModelParams
+from domain.se2 import wrap_angle
 from perception.config import HybridConfig
 
 
@@ -30,7 +30,7 @@ class HybridEstimate:
     theta: float
     phi: float
     l: float
-    mode: int  # core.model.SLACK / TAUT
+    mode: int  # domain.model.SLACK / TAUT
     tension: float  # filtered [N]
     tension_age: float  # [s]
     pose_age: float  # [s]

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, inverse, wrap_angle
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, inverse, wrap_angle
 from perception.scan_matching import LikelihoodField, MatchResult, scan_to_points
 
 STATUS_OK, STATUS_INITIALISING, STATUS_DEGRADED, STATUS_LOST = 0, 1, 2, 3

@@ -1,5 +1,5 @@
 """The perception process (architecture §2): lidar localization, person detection and tracking,
-gimbal pointing and the hybrid state, as one `core.node.Node`.
+gimbal pointing and the hybrid state, as one `runtime.node.Node`.
 
 Inputs: `state_estimator` (drifting leg odometry), `lidar_scan`, `depth_image`, `leash_tension`,
 `gimbal_state`. Outputs: `robot_pose` at scan rate (the localizer's fix), `robot_pose_odom` at
@@ -17,11 +17,10 @@ import math
 
 import numpy as np
 
-from core.model import TAUT, ModelParams
-from core.node import Node, NodeState
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
-from core.se2 import transform_points
+from domain.model import TAUT, ModelParams
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from domain.se2 import transform_points
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
@@ -49,6 +48,7 @@ from perception.person_tracking import (
     TRACKING,
     PersonTracker,
 )
+from runtime.node import Node, NodeState
 
 MAX_AGE_S = 1e6  # ages are published finite (a NaN/inf field would be dropped by receivers)
 

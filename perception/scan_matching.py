@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from core.se2 import wrap_angle
+from domain.se2 import wrap_angle
 
 Pose = tuple[float, float, float]
 

@@ -25,9 +25,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from core.model import TAUT, ModelParams
-from core.occupancy_map import OccupancyGrid
-from core.se2 import wrap_angle
+from domain.model import TAUT, ModelParams
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import wrap_angle
 from planning.footprint import Footprint
 from planning.global_planner import (
     STATUS_GOAL_IN_COLLISION,

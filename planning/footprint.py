@@ -22,8 +22,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from core.model import ModelParams
-from core.occupancy_map import OccupancyGrid
+from domain.model import ModelParams
+from domain.occupancy_map import OccupancyGrid
 
 
 def person_field(grid: OccupancyGrid, avoid: Sequence[tuple[float, float, float]]) -> np.ndarray:

@@ -46,9 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from ompl import base as ob
 
-from core.model import TAUT, ModelParams, Q, person_position
-from core.occupancy_map import OccupancyGrid
-from core.se2 import wrap_angle
+from domain.model import TAUT, ModelParams, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import wrap_angle
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from planning.footprint import Footprint, person_field
 from planning.goal_config import FinalConfig, resolve_goal

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from core.model import ModelParams
-from core.se2 import wrap_angle
+from domain.model import ModelParams
+from domain.se2 import wrap_angle
 from planning.footprint import Footprint
 
 HEADINGS = 48  # candidate final headings [-] (7.5 deg apart)

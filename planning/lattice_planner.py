@@ -3,7 +3,7 @@ the way Nav2's Smac Hybrid-A* is): the default global search.
 
 A search state is the taut pair: the person's position (continuous) and the leash direction
 psi = psi_start + k * dpsi on `heading_bins` headings; states are merged in bins of
-`cell_size` x `cell_size` x one heading. Edges are exact motions of `core.model`
+`cell_size` x `cell_size` x one heading. Edges are exact motions of `domain.model`
 (`planning.pair_motions`):
 - taut primitives: the person walks `primitive_length` on a straight line or on an arc turning
   1..3 heading bins, never tighter than the taut turning radius l0 / tan(max_pull_angle), the
@@ -33,8 +33,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from core.model import SLACK, TAUT, ModelParams
-from core.se2 import wrap_angle
+from domain.model import SLACK, TAUT, ModelParams
+from domain.se2 import wrap_angle
 from planning.goal_config import FinalConfig
 from planning.pair_motions import PairMotions, turn_radius
 from planning.person_reach import PersonReach

@@ -4,7 +4,7 @@ formulation, and what both formulations share.
 Over a horizon of N knots, minimise
     ||q_N - q_target||^2_Q + S_t t + sum_k (||u_k||^2_R + S_F F_k + S_l (l0 - l_k) + S_dF dF_k^2)
     + sum_{k<N} w_track ||p_k - p_ref(t_k)||^2 + penalty * sum(obstacle slack)
-subject to q_0 = q_now, the hybrid dynamics of `core.model` (RK4 over `casadi_rates` with the
+subject to q_0 = q_now, the hybrid dynamics of `domain.model` (RK4 over `casadi_rates` with the
 knot's mode s_k), the tension band F_MSE(q_k, u_k) -/+ sigma on taut knots and F_k = 0 on slack
 ones, the guards (taut knots: l = l0, the robot not moving toward the person, F >= F_bar),
 state and input bounds, input-rate bounds equal to control's acceleration limiter (from the
@@ -60,7 +60,7 @@ import casadi as ca
 import numpy as np
 
 from control.config import ControlConfig
-from core.model import (
+from domain.model import (
     SLACK,
     TAUT,
     ModelParams,
@@ -76,8 +76,8 @@ from core.model import (
     tension_model,
     world_velocity,
 )
-from core.occupancy_map import OccupancyGrid
-from core.se2 import wrap_angle
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import wrap_angle
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan

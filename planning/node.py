@@ -28,10 +28,9 @@ from collections import deque
 import numpy as np
 
 from control.config import ControlConfig
-from core.model import TAUT, ModelParams, Q, person_position
-from core.node import Node, NodeState
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.model import TAUT, ModelParams, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
@@ -51,6 +50,7 @@ from planning.safe_plan import (
     LocalPlanResult,
     safe_stop_plan,
 )
+from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)

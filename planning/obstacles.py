@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 from planning.config import ObstacleConfig
 
 FAR = 1e3  # a parked (unused) circle's coordinate [m]

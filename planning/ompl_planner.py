@@ -18,7 +18,7 @@ in lockstep only `rrtconnect` repeats.
 
 Measured before the lattice search replaced it (paper_doorway full mission, 0.5 s): RRT-Connect
 37/40 solved, p50 45-100 ms, p95 283 ms; BIT* 29/40; RRT* 10/20; PRM* 0/8 in 3 s (its roadmap is
-undirected, wrong for these edges); kinodynamic RRT over core.model.step 0/2 in 10 s.
+undirected, wrong for these edges); kinodynamic RRT over domain.model.step 0/2 in 10 s.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from core.model import ModelParams
-from core.se2 import wrap_angle
+from domain.model import ModelParams
+from domain.se2 import wrap_angle
 from planning.lattice_planner import SearchResult
 from planning.pair_motions import PairMotions
 

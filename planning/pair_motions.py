@@ -21,8 +21,8 @@ from __future__ import annotations
 import itertools
 import math
 
-from core.model import SLACK, TAUT, ModelParams
-from core.se2 import wrap_angle
+from domain.model import SLACK, TAUT, ModelParams
+from domain.se2 import wrap_angle
 from planning.footprint import Footprint
 
 DUBINS, REPOSITION_PULL = 1, 2  # edge kinds of `PairMotions.edge_kind` (0: blocked)

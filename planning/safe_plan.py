@@ -5,7 +5,7 @@ controlled stop, never in a repeated last command (common brief, "Safety first")
 
 The stop ramps the commanded body velocity down to zero at the configured deceleration,
 starting from the input the robot is executing now (the previous plan's), so control never
-sees a jump; the states are the hybrid model's prediction of that ramp (core.model.step).
+sees a jump; the states are the hybrid model's prediction of that ramp (domain.model.step).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.model import TAUT, ModelParams, step
+from domain.model import TAUT, ModelParams, step
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from planning.config import SafePlanConfig
 

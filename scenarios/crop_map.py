@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.cli import UserError, parser, run_main
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
+from runtime.cli import UserError, parser, run_main
 
 
 def crop(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 
 RESOLUTION = 0.05  # [m/cell]
 HERE = Path(__file__).parent

@@ -6,7 +6,7 @@ Frames follow `lcmtypes/depth_image_lcmt.lcm`: camera x right, y down, z forward
 R_body_cam = Rz(pan) Ry(tilt) R0. Pixel (u, v) has its centre at image coordinates (u, v)
 (OpenCV's convention), so cx = (width - 1) / 2.
 
-Speed: walls come from `core.ray_casting.WallCaster`; the gimbal never rolls, so a pixel's
+Speed: walls come from `domain.ray_casting.WallCaster`; the gimbal never rolls, so a pixel's
 horizontal direction depends only on q = tan(azimuth relative to the pan direction)
 = -a / (cos(tilt) - sin(tilt) b) with (a, b) = ((u - cx) / fx, (v - cy) / fy). Walls are
 found by one 2-D ray cast per sample of q (`azimuth_oversample` per column) and looked up per
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from core.ray_casting import WallCaster
+from domain.occupancy_map import OccupancyGrid
+from domain.ray_casting import WallCaster
 from sim.config import CameraConfig, GimbalConfig
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 
 RELEASE_MARGIN = 0.02  # a contact ends when the body is this far clear of the wall [m]
 
@@ -40,7 +40,7 @@ class WallDistance:
         fy = (y - g.origin[1]) / g.resolution - 0.5
         c0, r0 = math.floor(fx), math.floor(fy)
         if not (0 <= c0 < self.w - 1 and 0 <= r0 < self.h - 1):
-            return math.inf  # off the map is not a wall (core.occupancy_map's convention)
+            return math.inf  # off the map is not a wall (domain.occupancy_map's convention)
         tx, ty = fx - c0, fy - r0
         f = self.field
         top = f[r0, c0] * (1 - tx) + f[r0, c0 + 1] * tx

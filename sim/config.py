@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
-from core.config import from_dict, require_positive
+from domain.config import from_dict, require_positive
 
 
 @dataclass(frozen=True)

@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from core.cli import parser, run_main
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.se2 import wrap_angle
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from domain.se2 import wrap_angle
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.cli import parser, run_main
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from sim.config import SimConfig
 from sim.node import SimNode
 from sim.robot import Command, gamepad_from_command

@@ -1,6 +1,6 @@
 """rplidar-A1-like planar lidar (architecture §5; contract in common notes): 360 beams from
 angle -pi counter-clockwise in the body frame, 12 m, range noise growing with range, random
-drop-outs, rays cast exactly on the map's wall cells (`core.ray_casting.WallCaster`), and the
+drop-outs, rays cast exactly on the map's wall cells (`domain.ray_casting.WallCaster`), and the
 person (a circle) occluding beams. A scan is taken at one
 instant (the A1's 0.1 s sweep skew is neglected)."""
 
@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from core.ray_casting import WallCaster
+from domain.occupancy_map import OccupancyGrid
+from domain.ray_casting import WallCaster
 from sim.config import LidarConfig
 
 

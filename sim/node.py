@@ -4,7 +4,7 @@ guided person. Subscribes to `interface` (gamepad_lcmt, the robot's command) and
 `leash_tension`, `gimbal_state` and, for evaluation only, `sim_ground_truth`.
 
 Every message's utime is the world time the data refers to (the last 2 ms physics tick).
-A gamepad with NaN is dropped and counted by core.node before it gets here; the world's command
+A gamepad with NaN is dropped and counted by runtime.node before it gets here; the world's command
 watchdog (sim.robot) then brings the robot to a stop if no valid command follows.
 """
 
@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import math
 
-from core.node import Node, NodeState
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
@@ -21,6 +20,7 @@ from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.node import Node, NodeState
 from sim.camera import DepthCamera
 from sim.robot import command_from_gamepad
 from sim.world import World

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from core.se2 import wrap_angle
+from domain.se2 import wrap_angle
 from sim.config import PersonConfig
 from sim.randomness import RandomStream
 

@@ -12,7 +12,7 @@ Stale input: the real controller would keep walking with the last stick values; 
 safe robot-side watchdog, sets the target to zero when no valid `interface` message has arrived
 for `command_timeout` (0.1 s, ten missed 100 Hz commands), and the filters then decay the robot
 to a stop. A command beyond the clip limits is clipped, as the controller does, and counted.
-A gamepad with NaN never reaches the sim (core.node drops and counts it), so it counts as a
+A gamepad with NaN never reaches the sim (runtime.node drops and counts it), so it counts as a
 missing message.
 """
 

@@ -5,7 +5,7 @@ contacts, the gimbal and the drifting odometry; sensors are read from it on dema
 This is the in-process API: tests and helpers drive `World.step(dt, command)` directly; the
 LCM-facing `sim.node.SimNode` wraps it. Random numbers come from numpy Generators seeded from one
 seed, one independent stream per concern, so that e.g. rendering more frames never changes the
-robot's path. The planner's model (core.model) is deliberately not used here.
+robot's path. The planner's model (domain.model) is deliberately not used here.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from sim.camera import CameraPose, DepthCamera, Gimbal
 from sim.collision import Body, Collision, WallDistance
 from sim.config import SimConfig, sim_config

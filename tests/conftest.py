@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from core.lcm_tools import lcm_url
+from runtime.lcm_tools import lcm_url
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data" / "real"

@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 
-from core.node import Node
-from core.runtime_process import ProcessRuntime
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
+from runtime.node import Node
+from runtime.process import ProcessRuntime
 
 
 class Pinger(Node):

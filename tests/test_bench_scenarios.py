@@ -13,7 +13,7 @@ import pytest
 from bench.executors import ExecutorUnavailable, LocalExecutor, make_executor
 from bench.scenarios import markdown_table, summarize
 from bench.suite_job import configured, planner_overrides, run_job
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from planning.config import PlanningConfig
 from sim.config import sim_config
 from tests.conftest import ROOT, SCENARIOS

@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from core.config import ConfigError, from_dict
-from core.model import ModelParams
-from core.scenario import Scenario
+from domain.config import ConfigError, from_dict
+from domain.model import ModelParams
+from domain.scenario import Scenario
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import lcm
 import pytest
 
 from apps.run_lockstep import run_mission
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from tests.conftest import SCENARIOS
 

@@ -14,11 +14,11 @@ import lcm
 import numpy as np
 import pytest
 
-from core.lcm_tools import lcm_tool
-from core.mission_log import MissionLog
-from core.mission_metrics import STILL_SPEED
-from core.scenario import Scenario
-from core.services import SERVICES
+from domain.scenario import Scenario
+from evaluation.mission_log import MissionLog
+from evaluation.mission_metrics import STILL_SPEED
+from runtime.lcm_tools import lcm_tool
+from runtime.services import SERVICES
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
 pytestmark = pytest.mark.slow
@@ -166,8 +166,8 @@ def test_replay_into_a_fresh_perception_process(launched_run):
 
 def _write_planning_inputs(path: Path, scenario: Scenario) -> None:
     """A log with no sim in it: the map, the goal and a still pair at the start, 3 s at 50 Hz."""
-    from core.mission import goal_message
-    from core.occupancy_map import OccupancyGrid
+    from domain.occupancy_map import OccupancyGrid
+    from evaluation.mission import goal_message
     from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 
     t0 = 1_000_000_000

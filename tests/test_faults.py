@@ -10,7 +10,7 @@ import pytest
 from bench.fault_lockstep import GARBAGE_KINDS, Fault, run_lockstep_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from control.config import ControlConfig
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from sim.config import RobotConfig
 
 pytestmark = pytest.mark.slow

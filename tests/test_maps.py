@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from core.config import ConfigError
-from core.occupancy_map import OccupancyGrid
+from domain.config import ConfigError
+from domain.occupancy_map import OccupancyGrid
 from tests.conftest import SCENARIOS
 
 

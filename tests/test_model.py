@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from core.model import (
+from domain.model import (
     SLACK,
     TAUT,
     ModelParams,

@@ -9,12 +9,12 @@ import time
 
 import lcm
 
-from core.node import Node
-from core.runtime_lockstep import LockstepRuntime
-from core.runtime_process import ProcessRuntime
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
+from runtime.process import ProcessRuntime
 from tests.conftest import ROOT
 from tests.echo_nodes import Echoer, Pinger
 

@@ -8,8 +8,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Pose2, Scenario
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Pose2, Scenario
 from scenarios import catalog, crop_map
 from scenarios.draw_maps import LAYOUTS, draw_layout
 from tests.conftest import SCENARIOS

@@ -17,14 +17,14 @@ import pytest
 from apps.bus_claim import BusInUse, claim_bus
 from apps.launch import merge_log_parts
 from apps.processes import LaunchOptions, ProcessSpec
-from apps.report import new_run_dir
 from apps.supervisor import RestartPolicy, Supervisor
-from core.mission import MissionNode
-from core.node import Node
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from evaluation.mission import MissionNode
+from evaluation.run_folder import new_run_dir
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
 SLEEPER = ProcessSpec(

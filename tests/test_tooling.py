@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from apps.processes import PROCESSES, LaunchOptions
-from apps.report import write_report
-from core.mission_log import MissionLog
-from core.model import ModelParams
-from core.occupancy_map import OccupancyGrid
-from core.services import SERVICES
+from domain.model import ModelParams
+from domain.occupancy_map import OccupancyGrid
+from evaluation.mission_log import MissionLog
+from evaluation.run_folder import write_report
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.services import SERVICES
 from tests.conftest import ROOT
 
 
@@ -98,7 +98,7 @@ def test_metrics_and_plots_from_a_log(tmp_path):
 
 
 def test_readme_channel_table_is_the_service_table():
-    from core.services import markdown_table
+    from runtime.services import markdown_table
 
     readme = (ROOT / "README.md").read_text()
     start = readme.index("<!-- channel-table -->") + len("<!-- channel-table -->\n")
@@ -113,7 +113,7 @@ def test_ci_runs_the_readme_test_command():
 
 
 def test_receive_buffer_is_added_once():
-    from core.lcm_tools import with_receive_buffer
+    from runtime.lcm_tools import with_receive_buffer
 
     url = with_receive_buffer("udpm://239.255.76.67:7667?ttl=0")
     assert url.startswith("udpm://239.255.76.67:7667?ttl=0&recv_buf_size=")

@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from core.mission_log import iter_events
-from core.model import ModelParams
-from core.services import SERVICES
+from domain.model import ModelParams
+from evaluation.mission_log import iter_events
+from runtime.services import SERVICES
 from viz import foxglove_schemas as fx
 from viz import scene
 

@@ -22,8 +22,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from core.model import ModelParams
-from core.occupancy_map import OccupancyGrid
+from domain.model import ModelParams
+from domain.occupancy_map import OccupancyGrid
 from viz import scene
 
 #: utimes above this are wall-clock (µs since 1970, a real run); below, a simulated clock.

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.model import TAUT, Q, person_position
-from core.occupancy_map import OccupancyGrid
-from core.se2 import transform_points
+from domain.model import TAUT, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import transform_points
 from perception.person_detection import decode_depth_png
 from perception.scan_matching import scan_to_points
 
@@ -82,7 +82,7 @@ class Pair:
 
 
 def pair_from_hybrid(msg) -> Pair:
-    """`hybrid_state_lcmt` -> the pair; the person is at x - l e_l (core.model)."""
+    """`hybrid_state_lcmt` -> the pair; the person is at x - l e_l (domain.model)."""
     px, py = person_position(Q(msg.x, msg.y, msg.theta, msg.phi, msg.l))
     return Pair((msg.x, msg.y, msg.theta), (float(px), float(py)), int(msg.mode), msg.tension)
 

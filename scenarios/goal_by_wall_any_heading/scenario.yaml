@@ -1,5 +1,5 @@
 # Tests: a goal 0.5 m from the end wall with no heading given (`goal.theta` omitted = any
-# heading). Note: until goal.theta becomes optional in core/scenario.py (issue 10) an omitted
+# heading). Note: until goal.theta becomes optional in domain/scenario.py (issue 10) an omitted
 # theta reads as 0.0, which puts the robot 0.7 m past the end wall's face: infeasible as written.
 name: goal_by_wall_any_heading
 map: map.yaml

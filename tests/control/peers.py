@@ -9,15 +9,15 @@ from collections.abc import Sequence
 
 from control.config import ControlConfig
 from control.node import ControlNode
-from core.model import ModelParams
-from core.node import Node
-from core.runtime_lockstep import LockstepRuntime
+from domain.model import ModelParams
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 
 
 def make_plan(

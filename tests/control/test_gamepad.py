@@ -6,7 +6,7 @@ import math
 
 from control.config import ControlConfig
 from control.gamepad import from_gamepad, to_gamepad
-from core.model import U
+from domain.model import U
 from tests.control.peers import Rig
 
 

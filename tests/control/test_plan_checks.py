@@ -9,8 +9,8 @@ import pytest
 from control.config import ControlConfig
 from control.plan_follower import Plan
 from control.safety import check_plan
-from core.config import ConfigError, from_dict
-from core.model import ModelParams
+from domain.config import ConfigError, from_dict
+from domain.model import ModelParams
 from tests.control.peers import make_plan
 
 NOW = 10_000_000  # [us]

@@ -8,7 +8,7 @@ import numpy as np
 
 from control.config import ControlConfig
 from control.plan_follower import AccelLimiter, Plan
-from core.model import U
+from domain.model import U
 from tests.control.peers import Rig, make_plan
 
 T = [0.0, 0.5, 1.0, 1.5, 2.0]

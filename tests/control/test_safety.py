@@ -8,9 +8,9 @@ from itertools import pairwise
 
 from control.config import ControlConfig
 from control.safety import Override
-from core.node import NodeState
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
+from runtime.node import NodeState
 from tests.control.peers import Rig, make_plan
 
 CRUISE = (0.8, 0.0, 0.0)

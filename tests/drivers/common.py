@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import lcm
 
-from core.services import service
+from runtime.services import service
 from tests.conftest import ROOT
 
 

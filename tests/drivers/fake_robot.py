@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core.node import Node
-from core.runtime_process import ProcessRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
+from runtime.node import Node
+from runtime.process import ProcessRuntime
 from sim.robot import command_from_gamepad
 from sim.world import World
 from tests.drivers.fakes import FakeGimbalLeash, FakeRplidar

@@ -14,9 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from core.node import Node
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from drivers import DeviceError
 from drivers.calibration import load_intrinsics
 from drivers.camera import CameraNode
@@ -25,6 +23,8 @@ from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from perception.node import PerceptionNode
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
 
 RGBD = SHARED_DATA / "rgbd"

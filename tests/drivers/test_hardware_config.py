@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from apps.processes import PROCESSES, LaunchOptions
-from core.config import ConfigError
+from domain.config import ConfigError
 from drivers.config import Hardware
 from tests.conftest import ROOT, SCENARIOS
 

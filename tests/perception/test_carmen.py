@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from core.cli import UserError
-from core.se2 import compose
-from perception.carmen import Relations, load_clf, load_relations, relations_error
+from domain.se2 import compose
+from mapping.carmen import Relations, load_clf, load_relations, relations_error
+from runtime.cli import UserError
 from tests.conftest import SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"

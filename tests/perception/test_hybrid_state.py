@@ -1,5 +1,5 @@
 """Hybrid state geometry (phi, l from robot and person positions; the inverse of
-core.model.person_position), the mode estimate with hysteresis, and validity."""
+domain.model.person_position), the mode estimate with hysteresis, and validity."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from core.model import SLACK, TAUT, ModelParams, Q, person_position
+from domain.model import SLACK, TAUT, ModelParams, Q, person_position
 from perception.config import HybridConfig
 from perception.hybrid_state import (
     ModeEstimator,

@@ -10,8 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, inverse
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, inverse
+from evaluation.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
 from perception.localization import (
     STATUS_DEGRADED,
     STATUS_INITIALISING,
@@ -20,7 +21,6 @@ from perception.localization import (
     LocalizationConfig,
     Localizer,
 )
-from perception.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
 from tests.conftest import SCENARIOS
 
 START = (4.0, 4.7, 0.0)

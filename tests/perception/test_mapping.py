@@ -12,20 +12,20 @@ import lcm
 import numpy as np
 import pytest
 
-from core.cli import UserError
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, relative
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, relative
+from evaluation.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
-from perception.carmen import load_clf, load_relations, relations_error
-from perception.mapping import (
+from mapping.carmen import load_clf, load_relations, relations_error
+from mapping.pose_graph import PoseGraph
+from mapping.slam import (
     MappingConfig,
     build_trajectory,
     records_from_lcm_log,
     records_from_ranges,
 )
-from perception.pose_graph import PoseGraph
-from perception.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
+from runtime.cli import UserError
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"

@@ -12,11 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from core.model import TAUT
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.model import TAUT
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
@@ -30,6 +28,8 @@ from lcmtypes.robot_pose_lcmt import robot_pose_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from perception.node import PerceptionNode
 from perception.person_tracking import LOST
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from sim.camera import DepthCamera
 from sim.config import CameraConfig
 from tests.conftest import SCENARIOS

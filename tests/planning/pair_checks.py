@@ -1,13 +1,13 @@
 """Independent checks of a GlobalPath for the planning tests: clearances read straight from
 the grid's distance field (not through planning.footprint), and the person's motion replayed
-through core.model's hybrid rates."""
+through domain.model's hybrid rates."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from core.model import TAUT, ModelParams, Q, U, person_position, rates
-from core.occupancy_map import OccupancyGrid
+from domain.model import TAUT, ModelParams, Q, U, person_position, rates
+from domain.occupancy_map import OccupancyGrid
 
 
 def persons(waypoints: np.ndarray) -> np.ndarray:
@@ -29,7 +29,7 @@ def min_clearances(grid: OccupancyGrid, waypoints: np.ndarray) -> tuple[float, f
 
 
 def replay_person_error(waypoints: np.ndarray, modes: np.ndarray, p: ModelParams) -> float:
-    """Largest gap [m] between each waypoint's person and the person core.model predicts when
+    """Largest gap [m] between each waypoint's person and the person domain.model predicts when
     the robot walks straight from the previous waypoint in the planned mode (RK4, yaw held)."""
     worst = 0.0
     for k in range(len(waypoints) - 1):

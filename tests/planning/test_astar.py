@@ -1,4 +1,4 @@
-"""The paper's A* baseline: the taut tractrix it plans with matches core.model, it finds the
+"""The paper's A* baseline: the taut tractrix it plans with matches domain.model, it finds the
 paper map's path from the start room to the corridor's end, and (being taut-only and on a
 0.5 m lattice) it cannot pass the 1.0 m side doorway."""
 
@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from core.model import TAUT, Q, U, person_position, rates
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.model import TAUT, Q, U, person_position, rates
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.astar_baseline import STEP_X, STEP_Y, astar_baseline, tractrix_psi
 from planning.global_planner import (
     STATUS_OK,

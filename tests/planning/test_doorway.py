@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.model import SLACK
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.model import SLACK
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.global_planner import (
     STATUS_OK,
     STATUS_UNREACHABLE,

@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from core.config import ConfigError, from_dict
-from core.model import SLACK, TAUT, Q, person_position
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.config import ConfigError, from_dict
+from domain.model import SLACK, TAUT, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.global_planner import (
     STATUS_GOAL_IN_COLLISION,
     STATUS_GOAL_OFF_MAP,
@@ -68,7 +68,7 @@ def junction(width: float) -> OccupancyGrid:
 
 
 def check_path(grid, path, q0, goal: PersonGoal, cfg=CONFIG) -> None:
-    """Clear, consistent with core.model, timed, and ending with the person at the goal."""
+    """Clear, consistent with domain.model, timed, and ending with the person at the goal."""
     assert path.status == STATUS_OK, path.reason
     w, m = path.waypoints, MODEL
     assert w.shape[1] == 5 and len(w) == len(path.modes) == len(path.times) >= 2

@@ -14,8 +14,8 @@ import pytest
 import yaml
 
 from apps import run_lockstep
-from core.mission import MissionNode
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from evaluation.mission import MissionNode
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 

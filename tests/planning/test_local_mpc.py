@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from control.config import ControlConfig
-from core.model import (
+from domain.model import (
     SLACK,
     TAUT,
     ModelParams,
@@ -20,7 +20,7 @@ from core.model import (
     tension_model,
     world_velocity,
 )
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.local_mpc import L_TOL, FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner

@@ -1,4 +1,4 @@
-"""The planning node in lockstep, fed hybrid states by a small closed loop (core.model driven
+"""The planning node in lockstep, fed hybrid states by a small closed loop (domain.model driven
 by the published plans), a goal and the map: the local plan contract, safe stops, replanning,
 goal semantics (any heading, a relaxed heading said in the heartbeat, unreachable goals) and
 the no-progress recoveries."""
@@ -12,19 +12,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.mission import goal_message
-from core.mission_log import MissionLog
-from core.mission_metrics import compute_metrics
-from core.model import TAUT, Q, person_position, step
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Goal, Scenario
+from domain.model import TAUT, Q, person_position, step
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Goal, Scenario
+from evaluation.mission import goal_message
+from evaluation.mission_log import MissionLog
+from evaluation.mission_metrics import compute_metrics
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from planning.node import PlanningNode
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node
 from tests.conftest import SCENARIOS
 
 DT = 0.02  # the feeder's hybrid_state period [s]

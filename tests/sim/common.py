@@ -6,8 +6,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from core.node import Node
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
+from runtime.node import Node
 from sim.config import sim_config
 from sim.robot import Command, gamepad_from_command
 from sim.world import World, WorldStart

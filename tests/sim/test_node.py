@@ -12,10 +12,8 @@ import lcm
 import numpy as np
 import pytest
 
-from core.config import ConfigError
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.services import service
+from domain.config import ConfigError
+from domain.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
@@ -23,6 +21,8 @@ from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
+from runtime.lockstep import LockstepRuntime
+from runtime.services import service
 from sim.node import SimNode
 from sim.robot import Command
 from tests.conftest import ROOT, SCENARIOS

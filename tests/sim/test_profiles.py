@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from core.config import ConfigError
-from core.se2 import wrap_angle
+from domain.config import ConfigError
+from domain.se2 import wrap_angle
 from sim.config import PERSON_PROFILES, LeashConfig, PersonConfig, SimConfig, sim_config
 from sim.person import Person
 from sim.randomness import RandomStream

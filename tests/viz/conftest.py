@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from apps.stack import build_nodes
-from core.mission import MissionNode
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.services import SERVICES
+from domain.scenario import Scenario
+from evaluation.mission import MissionNode
+from runtime.lockstep import LockstepRuntime
+from runtime.services import SERVICES
 from tests.conftest import SCENARIOS
 
 SHORT_RUN_S = 6.0  # simulated: the goal goes out, plans follow, the pair starts walking

@@ -15,12 +15,12 @@ import pytest
 
 from apps.stack import build_nodes
 from apps.view import forward_lockstep, start_view_process, stop_view_process, viewer_available
-from core.mission import MissionNode
-from core.model import ModelParams
-from core.occupancy_map import OccupancyGrid
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.model import ModelParams
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
+from evaluation.mission import MissionNode
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from runtime.lockstep import LockstepRuntime
 from tests.conftest import SCENARIOS, private_lcm_url
 from tests.viz.conftest import SHORT_RUN_S
 from viz import scene

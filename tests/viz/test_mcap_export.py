@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from core.services import SERVICES
+from runtime.services import SERVICES
 from tests.conftest import ROOT
 from tests.viz.schema_check import schema_problems
 from viz.mcap_export import FOXGLOVE_TOPICS, export_mcap, json_topic

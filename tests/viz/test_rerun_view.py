@@ -7,8 +7,8 @@ from collections import Counter
 
 import pytest
 
-from core.mission_log import iter_events
-from core.services import SERVICES
+from evaluation.mission_log import iter_events
+from runtime.services import SERVICES
 from viz.scene import DRAWN_CHANNELS, MIN_INTERVAL_S
 
 rr = pytest.importorskip(

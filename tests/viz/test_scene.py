@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from core.model import SLACK, TAUT
+from domain.model import SLACK, TAUT
 from lcmtypes.human_state_lcmt import human_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt

@@ -7,7 +7,7 @@ between, with p = (255 - pixel) / 255 (or pixel / 255 when negate is 1).
 
 The distance field gives, for every cell, the distance from its centre to the nearest
 occupied cell's boundary (exact for axis-aligned walls); ray casting is exact against the wall
-cells' faces (`core.ray_casting`).
+cells' faces (`domain.ray_casting`).
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from core.config import ConfigError, load_yaml
-from core.ray_casting import WallCaster
+from domain.config import ConfigError, load_yaml
+from domain.ray_casting import WallCaster
 
 PGM_OCCUPIED, PGM_FREE, PGM_UNKNOWN = 0, 254, 205
 

@@ -11,7 +11,7 @@ of each process's parameters.
                                # theta is optional: omitted, any final heading will do
     timeout_s: 120.0
     seed: 0
-    model: {...}   # core.model.ModelParams overrides
+    model: {...}   # domain.model.ModelParams overrides
     sim: {...}     # sim.config.SimConfig overrides (likewise perception, planning, control)
 
 Each process validates its own section with `Scenario.section`, so an error names the file and
@@ -27,10 +27,10 @@ from typing import TypeVar
 
 import numpy as np
 
-from core.config import ConfigError, from_dict, load_yaml
-from core.model import ModelParams, Q, person_position
-from core.occupancy_map import OccupancyGrid
-from core.se2 import wrap_angle
+from domain.config import ConfigError, from_dict, load_yaml
+from domain.model import ModelParams, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import wrap_angle
 
 T = TypeVar("T")
 

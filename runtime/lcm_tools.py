@@ -1,6 +1,6 @@
 """Locations of the LCM tools shipped by the `lcm` wheel, and the stack's LCM URLs.
 
-Run as `python -m core.lcm_tools jar-path` to print the path of `lcm.jar` (used by the Makefile
+Run as `python -m runtime.lcm_tools jar-path` to print the path of `lcm.jar` (used by the Makefile
 to compile the lcm-spy type jar).
 """
 
@@ -48,6 +48,6 @@ def lcm_tool(name: str) -> str:
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["jar-path"]:
-        print("usage: python -m core.lcm_tools jar-path", file=sys.stderr)
+        print("usage: python -m runtime.lcm_tools jar-path", file=sys.stderr)
         raise SystemExit(2)
     print(lcm_jar_path())

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 
 NUM_BEAMS = 360
 ANGLE_MIN = -math.pi  # [rad]

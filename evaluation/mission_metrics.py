@@ -11,10 +11,10 @@ import json
 
 import numpy as np
 
-from core.mission_log import MissionLog
-from core.model import SLACK, ModelParams
-from core.occupancy_map import OccupancyGrid
-from core.se2 import wrap_angle
+from domain.model import SLACK, ModelParams
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import wrap_angle
+from evaluation.mission_log import MissionLog
 
 MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
 LEASH_SAMPLES = 12  # points checked along the leash for its clearance

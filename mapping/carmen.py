@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.cli import UserError
-from core.se2 import compose, inverse
+from domain.se2 import compose, inverse
+from runtime.cli import UserError
 
 # Intel/Freiburg logs write 81.83 (SICK's "no return"); anything this far is not a wall.
 NO_RETURN_RANGE = 80.0  # [m]

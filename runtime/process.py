@@ -23,9 +23,9 @@ from collections.abc import Callable
 
 import lcm
 
-from core.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
-from core.node import Node, NodeState, wall_utime
-from core.services import SERVICES
+from runtime.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
+from runtime.node import Node, NodeState, wall_utime
+from runtime.services import SERVICES
 
 MAX_MESSAGES_PER_WAKE = 200  # bound message handling so timers are never starved
 

@@ -12,8 +12,8 @@ from typing import Any
 import lcm
 import numpy as np
 
-from core.cli import UserError
-from core.services import SERVICES
+from runtime.cli import UserError
+from runtime.services import SERVICES
 
 
 @dataclass

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from core.cli import parser, run_main
-from core.lcm_tools import DEFAULT_LCM_URL
-from core.node import Node
-from core.runtime_process import ProcessRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from runtime.cli import parser, run_main
+from runtime.lcm_tools import DEFAULT_LCM_URL
+from runtime.node import Node
+from runtime.process import ProcessRuntime
 
 NodeFactory = Callable[..., Node]  # factory(scenario, *, seed) -> Node
 

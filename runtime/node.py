@@ -1,8 +1,8 @@
 """The `Node` abstraction (architecture §6): a node declares typed subscriptions and periodic
 tasks in its constructor; a runtime drives it.
 
-Two runtimes exist: `core.runtime_process.ProcessRuntime` (one node per OS process, real LCM,
-wall clock) and `core.runtime_lockstep.LockstepRuntime` (all nodes in one process on a
+Two runtimes exist: `runtime.process.ProcessRuntime` (one node per OS process, real LCM,
+wall clock) and `runtime.lockstep.LockstepRuntime` (all nodes in one process on a
 simulated clock). Nodes never read the wall clock themselves; they call `self.now_utime()`, so
 the same node is deterministic in lockstep and real-time on LCM. `self.realtime` says which:
 work budgets that may be wall-clock deadlines in real time must be iteration counts in
@@ -24,9 +24,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from core.health import ChannelHealth
-from core.services import service, status_channel
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from runtime.health import ChannelHealth
+from runtime.services import service, status_channel
 
 STATUS_RATE_HZ = 1.0
 

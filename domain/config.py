@@ -15,12 +15,12 @@ from typing import Any, TypeVar
 
 import yaml
 
-from core.cli import UserError
+from domain.errors import InputError
 
 T = TypeVar("T")
 
 
-class ConfigError(UserError):
+class ConfigError(InputError):
     """A configuration file with a missing, unknown or mistyped field."""
 
 

@@ -6,14 +6,14 @@ Data: `sim_ground_truth` (or motion capture, as in the paper) gives q = (x, y, t
 at 50 Hz; `interface` gives the command u (zero-order hold); `leash_tension` the load cell.
 
 alpha: from every taut window (the leash taut throughout), q is predicted `horizon_s` ahead with
-core.model's taut dynamics (explicit Euler at the sample interval) and the commands, and
+domain.model's taut dynamics (explicit Euler at the sample interval) and the commands, and
 compared with the measured q at the window's end. The cost is the mean of
 |robot position error|^2 + |person position error|^2 + (l0 heading error)^2 [m^2]. The paper's
 method samples alpha in [0, 1]^4 and keeps the best; a bounded quasi-Newton fit (scipy
 L-BFGS-B) from the centre of the box is the faster alternative.
 
 beta1, beta2: least squares of the measured taut tension on v . e_l, v = the model's taut
-velocity (alpha-discounted command), exactly as core.model.tension_model predicts it; sigma is
+velocity (alpha-discounted command), exactly as domain.model.tension_model predicts it; sigma is
 the residual standard deviation. Reported: robot and person position errors at the horizon
 (RMS over windows) and the share of tension samples within +-sigma.
 """
@@ -29,14 +29,14 @@ import lcm
 import numpy as np
 from scipy import optimize
 
-from core.model import ModelParams, Q, U, leash_speed, person_position, taut_rates
+from domain.model import ModelParams, Q, U, leash_speed, person_position, taut_rates
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 
 
 class _Alpha(NamedTuple):
-    """Duck-types ModelParams for core.model's taut functions with batched alpha."""
+    """Duck-types ModelParams for domain.model's taut functions with batched alpha."""
 
     alpha: tuple
     leash_length: float

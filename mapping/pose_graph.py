@@ -14,7 +14,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
-from core.se2 import wrap_angle
+from domain.se2 import wrap_angle
 
 
 class PoseGraph:

@@ -9,7 +9,7 @@ an LCM log of a run, to a trajectory and a ROS map_server occupancy grid.
 - Back end: every `submap_keyframes` keyframes form a submap; every `closure_every`-th keyframe
   is matched (correlative search over +-`closure_xy`, +-`closure_theta`, then Gauss-Newton)
   against older submaps near it, and an unambiguous, well-explained match becomes a loop
-  closure edge (Cauchy kernel); `perception.pose_graph` re-optimises the graph.
+  closure edge (Cauchy kernel); `mapping.pose_graph` re-optimises the graph.
 - Output: every scan's pose from its keyframe; the map from hits vs. free space (filled
   visible polygons) of the keyframes.
 
@@ -34,11 +34,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.cli import UserError
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, inverse, relative, wrap_angle
-from perception.pose_graph import PoseGraph
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, inverse, relative, wrap_angle
+from mapping.pose_graph import PoseGraph
 from perception.scan_matching import LikelihoodField, scan_to_points
+from runtime.cli import UserError
 
 Pose = tuple[float, float, float]
 

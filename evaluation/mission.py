@@ -20,15 +20,15 @@ import json
 import math
 from dataclasses import dataclass
 
-from core.node import Node, NodeState
-from core.scenario import Goal, Scenario
-from core.services import status_channel
+from domain.scenario import Goal, Scenario
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.node import Node, NodeState
+from runtime.services import status_channel
 
 GOAL_ID = 1
 MONITOR_RATE_HZ = 10.0

@@ -7,18 +7,21 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
+from domain.errors import InputError
+
 USER_ERROR_EXIT = 2  # the exit status of a user's mistake (argparse's too)
 
 
-class UserError(Exception):
-    """A mistake in what the user gave us (a file, an argument): reported as one line."""
+class UserError(InputError):
+    """A mistake in what the user gave an entry point (an argument): reported as one line."""
 
 
 def run_main(main: Callable[[Sequence[str] | None], int | None]) -> None:
-    """Run `main(argv)` and turn user errors into a one-line message and exit code 2."""
+    """Run `main(argv)` and turn bad input (any library's `InputError`) into a one-line message
+    and exit code 2."""
     try:
         code = main(None)
-    except UserError as exc:
+    except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = USER_ERROR_EXIT
     except KeyboardInterrupt:

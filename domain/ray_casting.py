@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from core.occupancy_map import OccupancyGrid
+    from domain.occupancy_map import OccupancyGrid
 
 TWO_PI = 2 * math.pi
 

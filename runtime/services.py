@@ -85,7 +85,7 @@ def service(channel: str) -> Service:
     try:
         return SERVICES[channel]
     except KeyError:
-        raise KeyError(f"channel {channel!r} is not in core.services.SERVICES") from None
+        raise KeyError(f"channel {channel!r} is not in runtime.services.SERVICES") from None
 
 
 def status_channel(process_name: str) -> str:
@@ -93,7 +93,7 @@ def status_channel(process_name: str) -> str:
 
 
 def markdown_table() -> str:
-    """The channel table as it appears in the README (`python -m core.services`)."""
+    """The channel table as it appears in the README (`python -m runtime.services`)."""
     rows = ["| channel | type | rate [Hz] | publisher | logged |", "|---|---|---|---|---|"]
     for s in _SERVICES:
         rate = f"{s.rate_hz:g}" if s.rate_hz > 0 else "on event"

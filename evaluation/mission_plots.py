@@ -12,9 +12,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from core.mission_log import MissionLog
-from core.model import SLACK, ModelParams
-from core.occupancy_map import OccupancyGrid
+from domain.model import SLACK, ModelParams
+from domain.occupancy_map import OccupancyGrid
+from evaluation.mission_log import MissionLog
 
 SNAPSHOT_EVERY_S = 5.0
 

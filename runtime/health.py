@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from core.services import Service
+from runtime.services import Service
 
 ALIVE_PERIODS = 5.0  # a channel is alive if heard within this many expected periods
 MIN_ALIVE_WINDOW_S = 0.1  # never demand fresher than this [s]

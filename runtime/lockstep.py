@@ -16,7 +16,7 @@ from pathlib import Path
 
 import lcm
 
-from core.node import Node, NodeState
+from runtime.node import Node, NodeState
 
 
 class LockstepRuntime:

@@ -1,1 +1,0 @@
-"""Shared foundation: the hybrid model, configuration, maps, node runtimes, the service table."""
