@@ -6,6 +6,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LCM_SRC := $(wildcard lcmtypes/*.lcm)
 TYPES_STAMP := build/.types
+MPC_STAMP := build/mpc/.built
+# What the local MPC's NLP is built from: a change re-runs its generator (which skips
+# libraries that are up to date).
+MPC_SRC := $(wildcard planning/*.py domain/model.py control/config.py scenarios/*/scenario.yaml)
 JAR := build/guide_dog_types.jar
 SCENARIO ?= scenarios/paper_doorway/scenario.yaml
 SEED ?= 0
@@ -16,9 +20,9 @@ VIEW ?=
 MCAP ?=
 VIEWER_STAMP := $(VENV)/.viewer-installed
 RUN_FLAGS := $(if $(filter 1,$(VIEW)),--view) $(if $(filter 1,$(MCAP)),--mcap)
-RUN_DEPS := $(TYPES_STAMP) $(if $(filter 1,$(VIEW)),$(VIEWER_STAMP))
+RUN_DEPS := $(MPC_STAMP) $(if $(filter 1,$(VIEW)),$(VIEWER_STAMP))
 
-.PHONY: venv viewer types test test-fast run-robot run-lockstep spy bench lint format clean
+.PHONY: venv viewer types mpc test test-fast run-robot run-lockstep spy bench lint format clean
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -43,10 +47,16 @@ $(TYPES_STAMP): $(STAMP) $(LCM_SRC)
 	jar cf $(JAR) -C build/java .
 	touch $@
 
-test: $(TYPES_STAMP)
+# The local MPC's NLP as C, compiled into build/mpc/ (planning/mpc_codegen.py; ~1 min).
+mpc: $(MPC_STAMP)
+$(MPC_STAMP): $(TYPES_STAMP) $(MPC_SRC)
+	$(PY) -m planning.mpc_codegen
+	touch $@
+
+test: $(MPC_STAMP)
 	$(BIN)/pytest -q
 
-test-fast: $(TYPES_STAMP)
+test-fast: $(MPC_STAMP)
 	$(BIN)/pytest -q -m "not slow"
 
 run-robot: $(RUN_DEPS)
@@ -58,7 +68,7 @@ run-lockstep: $(RUN_DEPS)
 spy: $(TYPES_STAMP)
 	CLASSPATH=$(JAR):$$($(PY) -m runtime.lcm_tools jar-path) $(BIN)/lcm-spy --lcm-url='$(LCM_URL)'
 
-bench: $(TYPES_STAMP)
+bench: $(MPC_STAMP)
 	$(PY) -m bench.all
 
 lint: $(STAMP)

@@ -11,7 +11,7 @@ planner's times are those of that loop (warm-started, as in the node); every
 one. Solves run with iteration budgets only (lockstep mode), so the table measures the
 solvers, not deadlines; the speed ratio is taken on the states where both succeed.
 
-    python -m bench.local_planning [--max-time 80] [--paper-every 10] [--jit]
+    python -m bench.local_planning [--max-time 80] [--paper-every 10]
 """
 
 from __future__ import annotations
@@ -122,7 +122,6 @@ def main(argv: Sequence[str] | None) -> int:
     ap = parser("bench.local_planning", __doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(DEFAULT_SCENARIO), help="scenario [paper_doorway]")
     ap.add_argument("--max-time", type=float, default=80.0, help="guided run length [s]")
-    ap.add_argument("--jit", action="store_true", help="also the JIT-compiled fast variant")
     ap.add_argument("--paper-every", type=int, default=10, help="paper solves every N states")
     args = ap.parse_args(argv)
     scenario = Scenario.load(args.scenario)
@@ -197,8 +196,9 @@ def main(argv: Sequence[str] | None) -> int:
         "fast, tracking the reference at every knot": replace(cfg.local, weights=tracking),
         "fast, free final time": replace(cfg.local, free_final_time=True),
     }
-    if args.jit:
-        variants["fast, JIT-compiled"] = replace(cfg.local, jit=True)
+    variants["fast, interpreted NLP (no build-time library)"] = replace(cfg.local, compiled=False)
+    gauss_newton = replace(cfg.local, hessian="gauss-newton")
+    variants["fast, Gauss-Newton Hessian in warm starts"] = gauss_newton
     for name, local in variants.items():
         v = closed_loop(scenario, grid, replace(cfg, local=local), control, path, args.max_time)
         rows.append(row(name, v["times"], v["iters"], v["status"]))

@@ -62,11 +62,15 @@ class LocalMpcConfig:
     free_final_time: bool = False  # fast formulation only; the paper's is always free
     # A global plan without time stamps is followed at this speed along its arc length [m/s]
     reference_speed: float = 0.6
-    # "gauss-newton": warm starts use the cost's Hessian (constant) for the Lagrangian's, less
-    # time per iteration at about the same counts (bench.local_planning); "exact": always
-    # the exact one (cold starts always do: the approximation needs 2-3x more iterations)
-    hessian: str = "gauss-newton"
-    jit: bool = False  # NLP compiled by gcc, cached in build/mpc (first start ~20 s; ~1.5x faster)
+    # "exact": IPOPT's Hessian of the Lagrangian. "gauss-newton": warm starts use the cost's
+    # (constant) Hessian instead, ~1.6x less time per interpreted iteration at about the same
+    # counts, but its looser optima changed paper_doorway's side-door manoeuvre: the person
+    # touched the jamb on seeds 1 and 2 (exact: success, 52.3 s). Cold starts use the exact
+    # one either way (the approximation needed 2-3x more iterations there)
+    hessian: str = "exact"
+    # Use the NLP compiled at build time (`make mpc`, build/mpc/) when there is one for this
+    # NLP; without it, or False, CasADi interprets the same NLP (several times slower)
+    compiled: bool = True
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
     # A schedule that failed at the previous solve is tried again with this few: in the
     # guided loop one failed 30 iterations at every solve for 2 s at the side door while the

@@ -26,10 +26,20 @@ Choices, and why:
   every solve); a plan using more slack than the margin d is rejected (safe stop).
 - Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
   `realtime` (multi-process), so lockstep plans depend on their inputs alone.
-- Solver: IPOPT, warm-started. FATROP (in CasADi) was measured ~1.8x faster per solve on
-  this stage-wise layout but hung in its restoration phase on infeasible schedules; SQP with
-  a fixed iteration count, a distance-field (B-spline) obstacle model and build-time code
-  generation were not tried in this version (see the README's open issues).
+- Solver: IPOPT, warm-started (primal and dual) from the previous plan shifted in time.
+  Where its time went, measured on the guided loop (bench.local_planning): the exact
+  Hessian of the Lagrangian (RK4 shooting differentiated twice, 67k SX instructions, ~2 ms
+  a call) was most of each iteration, and a mode schedule that could not be met failed its
+  30 iterations at every solve before the next candidate converged in 2-4. So the NLP's
+  functions are C compiled at build time (`make mpc`, `planning.mpc_codegen`; the
+  interpreted NLP when no library matches), and a schedule that failed at the last solve
+  is retried with a few iterations only. A Gauss-Newton Hessian for warm starts (the
+  cost's, constant: `gauss_newton_hessian`) is an option, off: it changed the side-door
+  manoeuvre of paper_doorway into a collision of the person with the jamb. FATROP (in CasADi)
+  was measured too: ~3x less time per iteration than IPOPT, but from a warm start it took
+  ~3x the iterations (it takes no multipliers) and its restoration phase ran to seconds on
+  some states; CasADi's sqpmethod with its QP solvers took 80-250 ms per iteration here.
+  A distance-field obstacle model and a shorter horizon were not tried.
 
 The two formulations differ only in how s_k is obtained and how the program is solved:
 - fast (this module, the default): s_k is a *parameter*, a mode schedule enumerated per solve
@@ -46,12 +56,7 @@ in collision, it is the safe stop plan (status 1) with the reason.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,6 +84,7 @@ from domain.model import (
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from planning.config import LocalMpcConfig, SafePlanConfig
+from planning.mpc_codegen import find_library
 from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 
@@ -86,7 +92,6 @@ NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
 GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
-CACHE_DIR = Path(__file__).resolve().parents[1] / "build" / "mpc"  # compiled NLPs (jit)
 
 
 def wrap_near(angle: float, ref: float) -> float:
@@ -139,7 +144,7 @@ class Nlp:
     lbg: np.ndarray
     ubg: np.ndarray
     base_options: dict
-    jit: bool = False
+    library: Path | None = None  # the NLP compiled at build time (planning.mpc_codegen)
     _solvers: dict = field(default_factory=dict)
 
     @property
@@ -150,11 +155,11 @@ class Nlp:
         key = repr(sorted(options.items()))
         if key not in self._solvers:
             opts = {**self.base_options, **options}
-            solver = ca.nlpsol("local_mpc", self.plugin, self.problem, opts)
-            if self.jit:
-                library = compiled_nlp(solver)
+            if self.library is None:
+                solver = ca.nlpsol("local_mpc", self.plugin, self.problem, opts)
+            else:
                 opts = {k: v for k, v in opts.items() if k != "expand"}
-                solver = ca.nlpsol("local_mpc", self.plugin, str(library), opts)
+                solver = ca.nlpsol("local_mpc", self.plugin, str(self.library), opts)
             self._solvers[key] = solver
         return self._solvers[key]
 
@@ -171,33 +176,6 @@ class _Previous:
     modes: np.ndarray
     lam_g: np.ndarray
     lam_x: np.ndarray
-
-
-def compiled_nlp(solver: ca.Function) -> Path:
-    """The NLP's functions as C, compiled by gcc once and cached by the code's hash under
-    build/mpc/ (~20 s the first time, then a load): evaluations ~2x faster than CasADi's
-    virtual machine. The file is written under a temporary name and renamed, so that
-    processes starting together never load a half-written library."""
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=CACHE_DIR) as tmp:
-        # CasADi writes generated code to the working directory only: a unique name there.
-        name = f"local_mpc_{os.getpid()}_{Path(tmp).name}.c"
-        solver.generate_dependencies(name, {"with_header": False})
-        source = Path(tmp) / "local_mpc.c"
-        shutil.move(name, source)
-        code = source.read_text().replace(name[:-2], "local_mpc")  # the name is in the code
-        source.write_text(code)
-        digest = hashlib.sha1(code.encode()).hexdigest()[:16]
-        library = CACHE_DIR / f"local_mpc_{digest}.so"
-        if not library.exists():
-            built = Path(tmp) / library.name
-            subprocess.run(
-                ["gcc", "-fPIC", "-shared", "-O1", str(source), "-o", str(built), "-lm"],
-                check=True,
-                capture_output=True,
-            )
-            os.replace(built, library)
-    return library
 
 
 def build_nlp(
@@ -355,7 +333,6 @@ def build_nlp(
         np.array(lbg, float),
         np.array(ubg, float),
         options,
-        jit=cfg.jit,
     )
 
 
@@ -365,8 +342,8 @@ def gauss_newton_hessian(problem: dict) -> ca.Function:
     variables the cost does not weigh short (a Levenberg-Marquardt term; with 1e-6 IPOPT
     wandered for 100+ iterations from a cold start). The exact Hessian differentiates the
     RK4 shooting twice (67k SX instructions, ~2 ms a call, measured); this one costs
-    nothing to evaluate. Used for warm starts only: from one, IPOPT takes as many iterations
-    with it as with the exact one (bench.local_planning); cold starts take 2-3x more."""
+    nothing to evaluate. For warm starts only (`LocalMpcConfig.hessian`): from one, IPOPT
+    takes about as many iterations with it as with the exact one; cold starts 2-3x more."""
     x, p, f, g = problem["x"], problem["p"], problem["f"], problem["g"]
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
     hess = lam_f * ca.hessian(f, x)[0] + GN_REGULARISATION * ca.SX.eye(x.numel())
@@ -739,7 +716,7 @@ class FastLocalPlanner(MpcBase):
         return self.cfg.deadline_s
 
     def _build_nlp(self) -> Nlp:
-        return build_nlp(
+        nlp = build_nlp(
             self.params,
             self.cfg,
             self.control,
@@ -747,6 +724,9 @@ class FastLocalPlanner(MpcBase):
             free_time=self.cfg.free_final_time,
             base_options=QUIET_IPOPT,
         )
+        if self.cfg.compiled:
+            nlp.library = find_library(nlp.problem)
+        return nlp
 
     @functools.cached_property
     def _warm_hessian(self) -> dict:

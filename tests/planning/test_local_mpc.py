@@ -4,6 +4,7 @@ fixed states, the modes switch where the guards say, and every failure is a safe
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from domain.occupancy_map import OccupancyGrid
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.local_mpc import L_TOL, FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
+from planning.mpc_codegen import CodegenError, check_library, find_library, library_path
 from planning.safe_plan import STATUS_OK, STATUS_SAFE_STOP, LocalPlanResult, ramp_down
 from tests.conftest import SCENARIOS
 
@@ -264,18 +266,38 @@ def test_the_plan_follows_the_references_time_stamps(grid, fast):
     assert bad.status == STATUS_SAFE_STOP and "times" in bad.reason
 
 
-@pytest.mark.slow
-def test_the_compiled_nlp_plans_what_the_interpreted_one_does(grid, fast):
-    """jit: the NLP compiled by gcc (cached in build/mpc; ~20 s on a fresh clone)."""
-    compiled = FastLocalPlanner(PARAMS, LocalMpcConfig(jit=True), SAFE)
+def test_the_build_time_library_plans_what_the_interpreted_nlp_does(grid, fast):
+    """`make mpc` compiles the NLP (planning.mpc_codegen); the planner loads the library of
+    the NLP it builds, and plans as the interpreted NLP does up to rounding."""
+    assert fast.nlp.library is not None, "no compiled NLP: run `make mpc`"
+    assert fast.nlp.library.name == library_path(fast.nlp.problem).name
+    interpreted = FastLocalPlanner(PARAMS, LocalMpcConfig(compiled=False), SAFE)
+    assert interpreted.nlp.library is None
     q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
     ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
     fast.reset()
-    a = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
-    b = compiled.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0)
-    check_plan(b, q, grid)
-    np.testing.assert_allclose(b.states, a.states, atol=1e-6)
-    np.testing.assert_allclose(b.inputs, a.inputs, atol=1e-6)
+    for t in (0.0, 0.1):  # cold, then warm
+        a = fast.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=t)
+        b = interpreted.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=t)
+        check_plan(a, q, grid)
+        np.testing.assert_allclose(a.states, b.states, atol=1e-6)
+        np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
+
+
+def test_a_library_of_another_nlp_is_refused_with_one_log_line(fast, tmp_path, caplog):
+    """A library named after this NLP but computing another one (stale, or corrupt) is
+    refused, said once; the planner then uses the interpreted NLP."""
+    assert fast.nlp.library is not None, "no compiled NLP: run `make mpc`"
+    weights = replace(CFG.weights, s_force=2 * CFG.weights.s_force)
+    planner = FastLocalPlanner(PARAMS, LocalMpcConfig(weights=weights, compiled=False), SAFE)
+    fake = library_path(planner.nlp.problem, tmp_path)
+    fake.write_bytes(fast.nlp.library.read_bytes())  # this name, the default NLP inside
+    with pytest.raises(CodegenError):
+        check_library(planner.nlp.problem, fake)
+    with caplog.at_level("WARNING", logger="planning.mpc_codegen"):
+        assert find_library(planner.nlp.problem, tmp_path) is None
+        assert find_library(planner.nlp.problem, tmp_path) is None
+    assert len(caplog.records) == 1 and "does not compute" in caplog.text
 
 
 def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
