@@ -8,14 +8,17 @@ incremental scan matching with loop closure (`perception.mapping`).
 from __future__ import annotations
 
 import dataclasses
+import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from core.cli import UserError, parser, run_main
-from perception.carmen import load_clf
+from perception.carmen import LogError, load_clf
 from perception.mapping import (
     MappingConfig,
-    Progress,
+    MappingError,
+    ScanRecord,
     build_trajectory,
     records_from_lcm_log,
     records_from_ranges,
@@ -24,8 +27,47 @@ from perception.mapping import (
 )
 
 
+class ScanProgress:
+    """The mapper's progress as one line on stderr, at most ~4 updates per second: scans done,
+    rate and the time left, so a user mapping a building knows how long to wait."""
+
+    def __init__(self, label: str, stream=sys.stderr) -> None:
+        self.label = label
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int, quality: float) -> None:
+        now = time.perf_counter()
+        if now - self.last < 0.25 and done < total:
+            return
+        self.last = now
+        rate = done / max(now - self.start, 1e-9)
+        self.stream.write(
+            f"\r{self.label}: {done}/{total} scans ({100 * done / total:5.1f} %), "
+            f"{rate:4.0f} scans/s, ~{(total - done) / max(rate, 1e-9) / 60:.1f} min left, "
+            f"match quality {quality:.2f}\033[K"
+        )
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
 def _is_carmen(path: Path) -> bool:
     return path.name.endswith((".clf", ".clf.bz2"))
+
+
+def load_records(path: Path, cfg: MappingConfig, max_scans: int | None) -> list[ScanRecord]:
+    """The scans of a CARMEN or LCM log; an unreadable log is a UserError."""
+    try:
+        if _is_carmen(path):
+            log = load_clf(path, max_scans=max_scans)
+            return records_from_ranges(
+                log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+            )
+        return records_from_lcm_log(path, cfg)[:max_scans]
+    except (LogError, MappingError) as exc:
+        raise UserError(str(exc)) from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -48,14 +90,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     cfg = dataclasses.replace(
         MappingConfig(), resolution=args.resolution, loop_closure=not args.no_loop_closure
     )
-    if _is_carmen(args.input):
-        log = load_clf(args.input, max_scans=args.max_scans)
-        records = records_from_ranges(
-            log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
-        )
-    else:
-        records = records_from_lcm_log(args.input, cfg)[: args.max_scans]
-    result = build_trajectory(records, cfg, progress=Progress(args.input.name))
+    records = load_records(args.input, cfg, args.max_scans)
+    try:
+        result = build_trajectory(records, cfg, progress=ScanProgress(args.input.name))
+    except MappingError as exc:
+        raise UserError(str(exc)) from None
     grid = render_map(records, result.poses, cfg, name=args.out.stem)
     try:
         yaml_path = grid.save(args.out)
@@ -63,7 +102,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the map: {exc}") from None
     print(
-        f"{len(records)} scans in {result.seconds:.1f} s, {result.closures} loop closures, "
+        f"{len(records)} scans in {result.seconds:.1f} s "
+        f"({1e3 * result.seconds / len(records):.1f} ms per scan), "
+        f"{result.closures - result.dropped_closures} loop closures "
+        f"({result.dropped_closures} dropped as inconsistent), "
         f"{result.rescued} rescued matches; wrote {yaml_path}, {yaml_path.with_suffix('.pgm')}, "
         f"{traj}"
     )

@@ -18,11 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
-from core.cli import UserError
 from core.se2 import compose, inverse
 
 # Intel/Freiburg logs write 81.83 (SICK's "no return"); anything this far is not a wall.
 NO_RETURN_RANGE = 80.0  # [m]
+
+
+class LogError(Exception):
+    """A log or relations file that cannot be read as one (the entry points report it as one
+    line)."""
 
 
 @dataclass(frozen=True)
@@ -53,12 +57,12 @@ def _open_text(path: Path):
             return bz2.open(path, "rt")
         return path.open("rt")
     except OSError as exc:
-        raise UserError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
     """Read the FLASER scans of a CARMEN log (up to `max_scans`); malformed lines are counted
-    and skipped; a file without any FLASER line is a UserError."""
+    and skipped; a file without any FLASER line is a LogError."""
     path = Path(path)
     times, ranges, amin, ainc, odom = [], [], [], [], []
     skipped = 0
@@ -87,9 +91,9 @@ def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
                 if max_scans is not None and len(times) >= max_scans:
                     break
         except (OSError, EOFError, UnicodeDecodeError) as exc:
-            raise UserError(f"{path}: not a readable CARMEN log: {exc}") from None
+            raise LogError(f"{path}: not a readable CARMEN log: {exc}") from None
     if not times:
-        raise UserError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
+        raise LogError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
     return LaserLog(
         np.asarray(times),
         ranges,
@@ -112,14 +116,14 @@ def load_relations(path: str | Path) -> Relations:
                 try:
                     v = [float(p) for p in parts[:8]]
                 except ValueError:
-                    raise UserError(f"{path}:{k}: not a relation line") from None
+                    raise LogError(f"{path}:{k}: not a relation line") from None
                 if len(v) != 8:
-                    raise UserError(f"{path}:{k}: expected 8 numbers, got {len(v)}")
+                    raise LogError(f"{path}:{k}: expected 8 numbers, got {len(v)}")
                 rows.append((v[0], v[1], v[2], v[3], v[7]))
         except UnicodeDecodeError as exc:
-            raise UserError(f"{path}: not a text relations file: {exc}") from None
+            raise LogError(f"{path}: not a text relations file: {exc}") from None
     if not rows:
-        raise UserError(f"{path}: no relations")
+        raise LogError(f"{path}: no relations")
     a = np.asarray(rows)
     return Relations(a[:, 0], a[:, 1], a[:, 2:5])
 

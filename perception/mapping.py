@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import sys
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable
@@ -34,13 +33,17 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.cli import UserError
 from core.occupancy_map import OccupancyGrid
 from core.se2 import compose, inverse, relative, wrap_angle
 from perception.pose_graph import PoseGraph
-from perception.scan_matching import LikelihoodField, scan_to_points
+from perception.scan_matching import LikelihoodField, MatchResult, scan_to_points
 
 Pose = tuple[float, float, float]
+
+
+class MappingError(Exception):
+    """Input the mapper cannot use (an unreadable or empty log); entry points report it as one
+    line."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,13 @@ class MappingConfig:
     closure_xy: float = 1.0  # closure search half-window [m]
     closure_theta: float = 0.35  # [rad] (20 deg)
     closure_quality: float = 0.8  # inlier fraction a closure needs [0, 1]
+    closure_distinct_xy: float = 0.3  # a closure must fit better than shifted this far [m]
+    closure_distinctness: float = 0.03  # ... by this share of its score [0, 1]
+    closure_drift_xy: float = 0.2  # a closure may correct the estimate by at most this ... [m]
+    closure_drift_rate: float = 0.05  # ... plus this per metre travelled round the loop [m/m]
+    closure_drift_theta: float = 0.1  # ... and by this much heading ... [rad]
+    closure_drift_theta_rate: float = 0.01  # ... plus this per metre round the loop [rad/m]
+    closure_outlier_chi2: float = 16.3  # after optimising, a closure this far off is dropped [-]
     closure_sigma_xy: float = 0.05  # closure edge noise [m]
     closure_sigma_theta: float = 0.02  # [rad]
     edge_sigma_xy: float = 0.02  # front-end keyframe-to-keyframe edge noise [m]
@@ -104,6 +114,8 @@ class MappingResult:
     quality: np.ndarray  # (N,) inlier fraction of each match [0, 1]
     rescued: int  # scans that needed the correlative search
     closures: int  # loop-closure edges added to the pose graph
+    dropped_closures: int  # of those, switched off as inconsistent with the rest
+    closure_checks: dict[str, int]  # candidate closures by verdict ("accepted", "ambiguous", ...)
     seconds: float  # wall time of the matching [s]
 
 
@@ -163,12 +175,12 @@ def records_from_lcm_log(
 
     path = Path(path)
     if not path.is_file():
-        raise UserError(f"{path}: no such file")
+        raise MappingError(f"{path}: no such file")
     scans, odom_t, odom_p = [], [], []
     try:
         log = lcm.EventLog(str(path), "r")
     except OSError as exc:
-        raise UserError(f"{path}: not an LCM log: {exc}") from None
+        raise MappingError(f"{path}: not an LCM log: {exc}") from None
     try:
         for ev in log:
             try:
@@ -183,11 +195,11 @@ def records_from_lcm_log(
             except ValueError:
                 continue  # a message of another type on that channel: not ours
     except OSError as exc:
-        raise UserError(f"{path}: not an LCM log: {exc}") from None
+        raise MappingError(f"{path}: not an LCM log: {exc}") from None
     finally:
         log.close()
     if not scans or not odom_t:
-        raise UserError(f"{path}: needs lidar_scan and state_estimator messages")
+        raise MappingError(f"{path}: needs lidar_scan and state_estimator messages")
     ot = np.asarray(odom_t, dtype=np.float64)
     op = np.asarray(odom_p, dtype=np.float64)
     yaw = np.unwrap(op[:, 2])
@@ -211,7 +223,7 @@ def records_from_lcm_log(
     )
 
 
-def _scan_field(
+def scan_field(
     scans: list[np.ndarray],
     config: MappingConfig,
     center: tuple[float, float] | None = None,
@@ -238,7 +250,7 @@ def _scan_field(
     )
 
 
-def _to_world(pose: Pose, pts: np.ndarray) -> np.ndarray:
+def to_world(pose: Pose, pts: np.ndarray) -> np.ndarray:
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return pts @ np.array([[c, s], [-s, c]]) + np.array(pose[:2])
 
@@ -270,6 +282,8 @@ class ScanMapper:
         self._since_opt = 0
         self._pending_closures = 0
         self.closures = 0
+        self.closure_checks: dict[str, int] = {}  # candidate closures by verdict
+        self._path: list[float] = []  # per node: front-end path length from the start [m]
         self.rescued = 0
         self.scan_node: list[int] = []  # per scan: the keyframe node it is expressed from
         self.scan_rel: list[Pose] = []  # per scan: pose relative to that keyframe
@@ -334,10 +348,10 @@ class ScanMapper:
         if self._dirty or self._local is None or far > cfg.window / 4:
             first = max(0, len(self.key_points) - cfg.local_keyframes)
             scans = [
-                _to_world(tuple(self.graph.poses[n]), self.key_points[n])
+                to_world(tuple(self.graph.poses[n]), self.key_points[n])
                 for n in range(first, len(self.key_points))
             ]
-            self._local = _scan_field(scans, cfg, center=(prior[0], prior[1]))
+            self._local = scan_field(scans, cfg, center=(prior[0], prior[1]))
             self._local_center = (prior[0], prior[1])
             self._dirty = False
         return self._local
@@ -346,9 +360,11 @@ class ScanMapper:
         cfg = self.cfg
         node = self.graph.add_node(self.pose)
         self.key_points.append(pts_body)
+        self._path.append(0.0)
         if node > 0:
             z = relative(tuple(self.graph.poses[node - 1]), self.pose)
             self.graph.add_edge(node - 1, node, z, self._odo_info)
+            self._path[node] = self._path[node - 1] + math.hypot(z[0], z[1])
         self._dirty = True
         self._open.append(node)
         if len(self._open) >= cfg.submap_keyframes:
@@ -371,7 +387,7 @@ class ScanMapper:
         pts, centers = [], []
         for n in self._open:
             rel = relative(a, tuple(self.graph.poses[n]))
-            pts.append(_to_world(rel, self.key_points[n]))
+            pts.append(to_world(rel, self.key_points[n]))
             centers.append(rel[:2])
         self.submaps.append(_Submap(anchor, list(self._open), pts, np.mean(centers, axis=0)))
         self._open = []
@@ -380,14 +396,15 @@ class ScanMapper:
         if k in self._fields:
             self._fields.move_to_end(k)
             return self._fields[k]
-        f = _scan_field(self.submaps[k].scans, self.cfg)
+        f = scan_field(self.submaps[k].scans, self.cfg)
         self._fields[k] = f
         if len(self._fields) > 64:
             self._fields.popitem(last=False)
         return f
 
     def _find_closures(self, node: int, pts_body: np.ndarray) -> None:
-        """Match keyframe `node` against older submaps near it; add the confident matches."""
+        """Match keyframe `node` against older submaps near it; verify each match (see
+        `verify_closure`) and add the ones that pass as robust pose-graph edges."""
         cfg = self.cfg
         pose = tuple(self.graph.poses[node])
         near = []
@@ -403,45 +420,27 @@ class ScanMapper:
         if len(pts) > cfg.max_points:
             pts = pts[np.linspace(0, len(pts) - 1, cfg.max_points).astype(int)]
         for _, k, rel in near[: cfg.closure_candidates]:
-            f = self._submap_field(k)
-            cands = f.search(
-                pts,
-                rel,
-                xy_window=cfg.closure_xy,
-                theta_window=cfg.closure_theta,
-                xy_step=0.1,
-                theta_step=0.035,
-                candidates=3,
-                max_points=90,
-            )
-            refined = sorted(
-                (_refine(f, pts, c, None, None, cfg) for c, _ in cands),
-                key=lambda m: -m.inlier_fraction,
-            )
-            if not refined or refined[0].inlier_fraction < cfg.closure_quality:
+            match = match_closure(self._submap_field(k), pts, rel, cfg)
+            anchor = self.submaps[k].anchor
+            verdict = verify_closure(match, rel, self._path[node] - self._path[anchor], cfg)
+            self.closure_checks[verdict] = self.closure_checks.get(verdict, 0) + 1
+            if verdict != "accepted":
                 continue
-            best = refined[0]
-            if any(
-                (
-                    math.hypot(o.pose[0] - best.pose[0], o.pose[1] - best.pose[1]) > 0.3
-                    or abs(wrap_angle(o.pose[2] - best.pose[2])) > 0.17
-                )
-                and o.inlier_fraction > 0.95 * best.inlier_fraction
-                for o in refined[1:]
-            ):
-                continue  # two different fits explain it: not a closure to trust
             c = cfg
             info = np.diag(
                 [1 / c.closure_sigma_xy**2, 1 / c.closure_sigma_xy**2, 1 / c.closure_sigma_theta**2]
             )
-            self.graph.add_edge(self.submaps[k].anchor, node, best.pose, info, robust=True)
+            self.graph.add_edge(anchor, node, match.refined[0].pose, info, robust=True)
             self.closures += 1
             self._pending_closures += 1
 
-    def optimize(self) -> None:
+    def optimize(self, iterations: int | None = None) -> None:
+        """Optimise the graph, drop the closures it then contradicts, and re-optimise
+        without them; the current pose follows its keyframe."""
+        its = iterations or self.cfg.optimize_iterations
         last = len(self.graph.poses) - 1
         rel = relative(tuple(self.graph.poses[last]), self.pose) if last >= 0 else None
-        self.graph.optimize(iterations=self.cfg.optimize_iterations)
+        self.graph.optimize(iterations=its, outlier_chi2=self.cfg.closure_outlier_chi2)
         if rel is not None:
             self.pose = compose(tuple(self.graph.poses[last]), rel)
         self._dirty = True
@@ -458,6 +457,73 @@ class ScanMapper:
         )
 
 
+@dataclass(frozen=True)
+class ClosureMatch:
+    """A keyframe's candidate fits to a submap."""
+
+    refined: list[MatchResult]  # distinct correlative peaks refined by Gauss-Newton, best first
+    distinctness: float  # best peak over the best shifted by `closure_distinct_xy` [0, 1]
+
+
+def match_closure(
+    field_: LikelihoodField, pts: np.ndarray, predicted: Pose, cfg: MappingConfig
+) -> ClosureMatch:
+    """Candidate fits of a keyframe's returns (body frame) to a submap's field: correlative
+    search over +-`closure_xy` / +-`closure_theta` around `predicted`, each of its distinct
+    peaks refined by Gauss-Newton; best (most inliers) first."""
+    grid = field_.score_grid(
+        pts,
+        predicted,
+        xy_window=cfg.closure_xy,
+        theta_window=cfg.closure_theta,
+        xy_step=0.1,
+        theta_step=0.035,
+        max_points=90,
+    )
+    refined = sorted(
+        (_refine(field_, pts, c, None, None, cfg) for c, _ in grid.peaks(3)),
+        key=lambda m: -m.inlier_fraction,
+    )
+    return ClosureMatch(refined, grid.distinctness(cfg.closure_distinct_xy))
+
+
+def verify_closure(
+    match: ClosureMatch, predicted: Pose, loop_length: float, cfg: MappingConfig
+) -> str:
+    """Why a candidate closure is not trusted, or "accepted". `predicted`: the graph's
+    estimate of the keyframe in the submap's frame; `loop_length`: the front end's path
+    between the two [m]. A closure must
+    (1) explain the scan (`closure_quality` inliers);
+    (2) be unambiguous: no fit nearly as good at another rotation, nor shifted by
+        `closure_distinct_xy` (a corridor: the scan fits as well further along it; on ACES,
+        scans taken 1-10 m further along a corridor scored within 1-2 % of their best fit
+        shifted, a scan from that place 6 %);
+    (3) agree with the front end's estimate over the loop within the drift that can build up
+        over the loop's length (`closure_drift_*`)."""
+    refined = match.refined
+    if not refined or refined[0].inlier_fraction < cfg.closure_quality:
+        return "poor fit"
+    best = refined[0]
+    if match.distinctness < cfg.closure_distinctness:
+        return "ambiguous"
+    if any(
+        (
+            math.hypot(o.pose[0] - best.pose[0], o.pose[1] - best.pose[1]) > 0.3
+            or abs(wrap_angle(o.pose[2] - best.pose[2])) > 0.17
+        )
+        and o.inlier_fraction > 0.95 * best.inlier_fraction
+        for o in refined[1:]
+    ):
+        return "ambiguous"
+    corr = relative(predicted, best.pose)
+    if (
+        math.hypot(corr[0], corr[1]) > cfg.closure_drift_xy + cfg.closure_drift_rate * loop_length
+        or abs(corr[2]) > cfg.closure_drift_theta + cfg.closure_drift_theta_rate * loop_length
+    ):
+        return "beyond drift"
+    return "accepted"
+
+
 def build_trajectory(
     records: list[ScanRecord],
     config: MappingConfig,
@@ -466,7 +532,7 @@ def build_trajectory(
 ) -> MappingResult:
     """Run the mapper over `records` (a final optimisation closes the books)."""
     if not records:
-        raise UserError("no scans to map")
+        raise MappingError("no scans to map")
     start = time.perf_counter()
     mapper = ScanMapper(config)
     quality = np.zeros(len(records))
@@ -475,13 +541,15 @@ def build_trajectory(
         if progress is not None:
             progress(k + 1, len(records), float(quality[k]))
     if config.loop_closure and mapper.closures:
-        mapper.graph.optimize(iterations=config.optimize_iterations * 2)
+        mapper.optimize(iterations=config.optimize_iterations * 2)
     return MappingResult(
         np.array([r.time for r in records]),
         mapper.trajectory(),
         quality,
         mapper.rescued,
         mapper.closures,
+        len(mapper.graph.dropped_edges),
+        dict(mapper.closure_checks),
         time.perf_counter() - start,
     )
 
@@ -546,30 +614,6 @@ def _keyframes(poses: np.ndarray, cfg: MappingConfig) -> list[int]:
         ):
             keys.append(i)
     return keys
-
-
-class Progress:
-    """A one-line progress display on stderr (rate-limited to ~4 updates per second)."""
-
-    def __init__(self, label: str, stream=sys.stderr) -> None:
-        self.label = label
-        self.stream = stream
-        self.start = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int, quality: float) -> None:
-        now = time.perf_counter()
-        if now - self.last < 0.25 and done < total:
-            return
-        self.last = now
-        rate = done / max(now - self.start, 1e-9)
-        self.stream.write(
-            f"\r{self.label}: {done}/{total} scans ({100 * done / total:5.1f} %), "
-            f"{rate:6.0f} scans/s, match quality {quality:.2f}"
-        )
-        if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def write_trajectory(path: str | Path, result: MappingResult) -> Path:

@@ -50,6 +50,47 @@ class MatchResult:
     iterations: int
 
 
+@dataclass(frozen=True)
+class ScoreGrid:
+    """A correlative search window: mean score [0, 1] of each rotation x translation."""
+
+    thetas: np.ndarray  # (R,) rotations [rad]
+    x: np.ndarray  # (T,) translations [m]
+    y: np.ndarray  # (T,) [m]
+    scores: np.ndarray  # (R, T)
+
+    def peaks(self, candidates: int) -> list[tuple[Pose, float]]:
+        """Up to `candidates` (pose, mean score) pairs, best first, at most one per rotation
+        and only local maxima over rotation, so they are distinct hypotheses."""
+        best_t = self.scores.argmax(axis=1)
+        best_s = self.scores[np.arange(len(self.thetas)), best_t]
+        order = np.argsort(-best_s)
+        out: list[tuple[Pose, float]] = []
+        for a in order:
+            # Neighbours of one peak must not crowd out the second hypothesis.
+            lo, hi = max(a - 1, 0), min(a + 2, len(self.thetas))
+            if best_s[a] < best_s[lo:hi].max():
+                continue
+            t = best_t[a]
+            pose = (float(self.x[t]), float(self.y[t]), float(wrap_angle(self.thetas[a])))
+            out.append((pose, float(best_s[a])))
+            if len(out) >= candidates:
+                break
+        return out
+
+    def distinctness(self, distance: float, rotations: int = 2) -> float:
+        """How much better [0, 1] the best pose scores than the best one at least `distance`
+        [m] from it, at a rotation within `rotations` steps: near 0 when the scan fits as
+        well shifted, as along a corridor."""
+        a, t = np.unravel_index(int(self.scores.argmax()), self.scores.shape)
+        best = float(self.scores[a, t])
+        far = np.hypot(self.x - self.x[t], self.y - self.y[t]) >= distance
+        if best <= 0.0 or not far.any():
+            return 0.0
+        rows = self.scores[max(a - rotations, 0) : a + rotations + 1]
+        return 1.0 - float(rows[:, far].max()) / best
+
+
 class LikelihoodField:
     """Signed distance [m] to the nearest occupied cell boundary on a grid (or, `signed`
     False, the distance to the nearest occupied cell centre, for maps made of scan hits),
@@ -188,7 +229,7 @@ class LikelihoodField:
         )
 
     # --- correlative search ----------------------------------------------------------------
-    def search(
+    def score_grid(
         self,
         pts_body: np.ndarray,
         center: Pose,
@@ -197,14 +238,10 @@ class LikelihoodField:
         theta_window: float,
         xy_step: float,
         theta_step: float,
-        candidates: int,
         max_points: int = 120,
-    ) -> list[tuple[Pose, float]]:
-        """Exhaustive search of translations (multiples of whole cells) and rotations around
-        `center`; returns up to `candidates` (pose, mean score) pairs, best first, at most one
-        per rotation so they are distinct hypotheses."""
-        if len(pts_body) == 0:
-            return []
+    ) -> ScoreGrid:
+        """Mean correlative score of the scan at every rotation x translation of the search
+        window around `center` (translations are multiples of whole cells)."""
         if len(pts_body) > max_points:
             pts_body = pts_body[np.linspace(0, len(pts_body) - 1, max_points).astype(int)]
         res = self.resolution
@@ -228,26 +265,37 @@ class LikelihoodField:
             ok = (r >= 0) & (r < self.height) & (q >= 0) & (q < self.width)
             flat = np.where(ok, r * self.width + q, 0)  # index 0 is a border cell (score 0)
             scores[a] = self.score[flat].sum(axis=1)
-        best_t = scores.argmax(axis=1)
-        best_s = scores[np.arange(len(thetas)), best_t]
-        order = np.argsort(-best_s)
-        out: list[tuple[Pose, float]] = []
-        for a in order:
-            # Keep only local maxima over rotation so neighbours of one peak do not crowd out
-            # the second hypothesis.
-            lo, hi = max(a - 1, 0), min(a + 2, len(thetas))
-            if best_s[a] < best_s[lo:hi].max():
-                continue
-            t = best_t[a]
-            pose = (
-                center[0] + dj[t] * res,
-                center[1] + di[t] * res,
-                float(wrap_angle(thetas[a])),
-            )
-            out.append((pose, float(best_s[a] / len(pts_body))))
-            if len(out) >= candidates:
-                break
-        return out
+        return ScoreGrid(
+            thetas, center[0] + dj * res, center[1] + di * res, scores / max(len(pts_body), 1)
+        )
+
+    def search(
+        self,
+        pts_body: np.ndarray,
+        center: Pose,
+        *,
+        xy_window: float,
+        theta_window: float,
+        xy_step: float,
+        theta_step: float,
+        candidates: int,
+        max_points: int = 120,
+    ) -> list[tuple[Pose, float]]:
+        """Exhaustive search of translations (multiples of whole cells) and rotations around
+        `center`; returns up to `candidates` (pose, mean score) pairs, best first, at most one
+        per rotation so they are distinct hypotheses."""
+        if len(pts_body) == 0:
+            return []
+        grid = self.score_grid(
+            pts_body,
+            center,
+            xy_window=xy_window,
+            theta_window=theta_window,
+            xy_step=xy_step,
+            theta_step=theta_step,
+            max_points=max_points,
+        )
+        return grid.peaks(candidates)
 
 
 def scan_to_points(

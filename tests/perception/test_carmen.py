@@ -10,9 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from core.cli import UserError
 from core.se2 import compose
-from perception.carmen import Relations, load_clf, load_relations, relations_error
+from perception.carmen import LogError, Relations, load_clf, load_relations, relations_error
 from tests.conftest import SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
@@ -81,9 +80,9 @@ def test_malformed_lines_are_counted_and_skipped(tmp_path, slice_path):
 def test_log_without_scans_is_a_user_error(tmp_path, content):
     p = tmp_path / "empty.clf"
     p.write_text(content)
-    with pytest.raises(UserError, match="no FLASER"):
+    with pytest.raises(LogError, match="no FLASER"):
         load_clf(p)
-    with pytest.raises(UserError, match="cannot read"):
+    with pytest.raises(LogError, match="cannot read"):
         load_clf(tmp_path / "missing.clf")
 
 
@@ -138,11 +137,11 @@ def test_odometry_of_the_slice_scores_worse_than_nothing_moves(slice_path):
 def test_bad_relations_files(tmp_path):
     p = tmp_path / "r.relations"
     p.write_text("1 2 3\n")
-    with pytest.raises(UserError, match="expected 8"):
+    with pytest.raises(LogError, match="expected 8"):
         load_relations(p)
     p.write_text("a b c d e f g h\n")
-    with pytest.raises(UserError, match="not a relation"):
+    with pytest.raises(LogError, match="not a relation"):
         load_relations(p)
     p.write_text("")
-    with pytest.raises(UserError, match="no relations"):
+    with pytest.raises(LogError, match="no relations"):
         load_relations(p)

@@ -20,15 +20,21 @@ from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from perception.carmen import load_clf, load_relations, relations_error
 from perception.mapping import (
     MappingConfig,
+    MappingError,
     build_trajectory,
+    match_closure,
     records_from_lcm_log,
     records_from_ranges,
+    scan_field,
+    to_world,
+    verify_closure,
 )
 from perception.pose_graph import PoseGraph
 from perception.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthetic_scan
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
+ACES = SHARED_DATA / "lidar" / "aces.clf.bz2"
 START = (4.0, 4.7, 0.0)
 
 
@@ -56,6 +62,77 @@ def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
     assert before > 0.5
     assert after < 0.15
     assert g.poses[0] == pytest.approx(truth[0], abs=1e-6)  # the origin stays put
+
+
+def _square_graph(false_closures: list[tuple[int, int]]):
+    """The 40-node noisy square loop with one true closure per side and `false_closures`
+    (i, j) pairs each claimed 1 m off the truth along the way: a plausible wrong match, well
+    inside the closure search window. Returns the graph and the true poses."""
+    rng = np.random.default_rng(0)
+    truth = [(0.0, 0.0, 0.0)]
+    for k in range(40):
+        truth.append(compose(truth[-1], (0.5, 0.0, math.pi / 2 if k % 10 == 9 else 0.0)))
+    est = [truth[0]]
+    for a, b in itertools.pairwise(truth):
+        est.append(compose(est[-1], tuple(np.add(relative(a, b), rng.normal(0, 0.02, 3)))))
+    g = PoseGraph()
+    for p in est:
+        g.add_node(p)
+    info = np.diag([2500.0, 2500.0, 2500.0])
+    for k in range(1, len(est)):
+        g.add_edge(k - 1, k, relative(est[k - 1], est[k]), info)
+    for k in range(10, len(truth), 10):
+        g.add_edge(k - 10, k, relative(truth[k - 10], truth[k]), info, robust=True)
+    for i, j in false_closures:
+        g.add_edge(i, j, compose(relative(truth[i], truth[j]), (1.0, 0.0, 0.0)), info, robust=True)
+    return g, np.array(truth)
+
+
+@pytest.mark.parametrize("false_closures", [[(2, 22)], [(2, 22), (3, 23)]])
+def test_false_closures_are_switched_off_and_do_not_bend_the_graph(false_closures):
+    bent, truth = _square_graph(false_closures)
+    bent.optimize()  # the kernel alone
+    g, _ = _square_graph(false_closures)
+    g.optimize(outlier_chi2=MappingConfig().closure_outlier_chi2)
+    err_kernel = np.abs(bent.poses[:, :2] - truth[:, :2]).max()
+    err = np.abs(g.poses[:, :2] - truth[:, :2]).max()
+    false_edges = range(g.num_edges - len(false_closures), g.num_edges)
+    assert set(false_edges) <= set(g.dropped_edges)
+    assert err < 0.2
+    assert err < err_kernel
+
+
+@pytest.mark.skipif(not ACES.exists(), reason="real data not present")
+def test_closure_verifier_rejects_a_corridor_alias_on_real_data():
+    """ACES, scans 400-440: 2.8 m along a straight corridor (odometry is good over so short a
+    stretch). A submap of them; the scan from its middle, predicted 0.36 m / 6 deg off, is a
+    closure to the right place; scans taken 2-11 m further along the same corridor, predicted
+    at that place, fit it almost as well (90-96 % inliers) and must all be turned down."""
+    cfg = MappingConfig()
+    log = load_clf(ACES, max_scans=600)
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    anchor = tuple(log.odometry[400])
+    field = scan_field(
+        [
+            to_world(relative(anchor, tuple(log.odometry[i])), recs[i].points)
+            for i in range(400, 440)
+        ],
+        cfg,
+    )
+    here = relative(anchor, tuple(log.odometry[420]))
+    predicted = compose(here, (0.3, -0.2, 0.1))
+    own = match_closure(field, recs[420].points, predicted, cfg)
+    assert verify_closure(own, predicted, 30.0, cfg) == "accepted"
+    assert math.dist(own.refined[0].pose[:2], here[:2]) < 0.05
+    verdicts = {
+        i: verify_closure(
+            match_closure(field, recs[i].points, predicted, cfg), predicted, 30.0, cfg
+        )
+        for i in range(450, 590, 10)
+    }
+    assert all(v != "accepted" for v in verdicts.values()), verdicts
 
 
 def _write_lcm_log(path, grid, rng, steps=160):
@@ -136,7 +213,7 @@ def test_lcm_log_without_scans_is_a_user_error(tmp_path):
     log = lcm.EventLog(str(p), "w", overwrite=True)
     log.write_event(0, "other", b"123")
     log.close()
-    with pytest.raises(UserError, match="lidar_scan"):
+    with pytest.raises(MappingError, match="lidar_scan"):
         records_from_lcm_log(p, MappingConfig())
 
 
