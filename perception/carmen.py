@@ -60,16 +60,54 @@ def _open_text(path: Path):
         raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
+def _odom_line(parts: list[str]) -> tuple[float, float, float, float] | None:
+    """(ipc_timestamp, x, y, theta) of an ODOM line, None when malformed."""
+    try:
+        v = [float(parts[k]) for k in (7, 1, 2, 3)]
+    except (ValueError, IndexError):
+        return None
+    return (v[0], v[1], v[2], v[3]) if np.all(np.isfinite(v)) else None
+
+
+def _interpolate_odometry(times: np.ndarray, odom: np.ndarray, flaser: np.ndarray) -> np.ndarray:
+    """Odometry at each scan time, interpolated between the ODOM lines (time-sorted) around
+    it; scans outside their span keep the FLASER line's pose."""
+    t = odom[:, 0]
+    inside = (times >= t[0]) & (times <= t[-1])
+    out = flaser.copy()
+    yaw = np.unwrap(odom[:, 3])
+    for col, values in ((0, odom[:, 1]), (1, odom[:, 2]), (2, yaw)):
+        out[inside, col] = np.interp(times[inside], t, values)
+    out[:, 2] = np.arctan2(np.sin(out[:, 2]), np.cos(out[:, 2]))
+    return out
+
+
 def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
     """Read the FLASER scans of a CARMEN log (up to `max_scans`); malformed lines are counted
-    and skipped; a file without any FLASER line is a LogError."""
+    and skipped; a file without any FLASER line is a LogError.
+
+    The odometry of each scan is interpolated at its timestamp from the log's ODOM lines when
+    it has them: the pose written on a FLASER line is the last odometry message received,
+    up to one odometry period old (on ACES, whose odometry comes at ~5.5 Hz, the raw odometry
+    over scans 4600-5200 is 0.056 m off the relations with the FLASER poses, 0.041 m
+    interpolated)."""
     path = Path(path)
     times, ranges, amin, ainc, odom = [], [], [], [], []
+    odom_lines: list[tuple[float, float, float, float]] = []
     skipped = 0
     with _open_text(path) as f:
         try:
             for line in f:
-                if not line.startswith("FLASER "):
+                if line.startswith("ODOM "):
+                    o = _odom_line(line.split())
+                    if o is not None:
+                        odom_lines.append(o)
+                        if max_scans is not None and len(times) >= max_scans:
+                            break  # the odometry just after the last scan is read
+                    continue
+                if not line.startswith("FLASER ") or (
+                    max_scans is not None and len(times) >= max_scans
+                ):
                     continue
                 parts = line.split()
                 try:
@@ -88,20 +126,16 @@ def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
                 ainc.append(math.pi / (n - 1))
                 odom.append(tail[3:6])
                 times.append(tail[6])
-                if max_scans is not None and len(times) >= max_scans:
-                    break
         except (OSError, EOFError, UnicodeDecodeError) as exc:
             raise LogError(f"{path}: not a readable CARMEN log: {exc}") from None
     if not times:
         raise LogError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
-    return LaserLog(
-        np.asarray(times),
-        ranges,
-        np.asarray(amin),
-        np.asarray(ainc),
-        np.asarray(odom, dtype=np.float64).reshape(-1, 3),
-        skipped,
-    )
+    t = np.asarray(times)
+    pose = np.asarray(odom, dtype=np.float64).reshape(-1, 3)
+    if len(odom_lines) >= 2:
+        ol = np.asarray(odom_lines)
+        pose = _interpolate_odometry(t, ol[np.argsort(ol[:, 0], kind="stable")], pose)
+    return LaserLog(t, ranges, np.asarray(amin), np.asarray(ainc), pose, skipped)
 
 
 def load_relations(path: str | Path) -> Relations:

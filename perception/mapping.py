@@ -8,16 +8,17 @@ an LCM log of a run, to a trajectory and a ROS map_server occupancy grid.
   a keyframe: a pose-graph node tied to the previous one.
 - Back end: every `submap_keyframes` keyframes form a submap; every `closure_every`-th keyframe
   is matched (correlative search over +-`closure_xy`, +-`closure_theta`, then Gauss-Newton)
-  against older submaps near it, and an unambiguous, well-explained match becomes a loop
-  closure edge (Cauchy kernel); `perception.pose_graph` re-optimises the graph.
+  against older submaps near it. Each candidate is verified before it enters the graph
+  (`verify_closure`: well explained, unambiguous across rotations and along corridors, and a
+  correction the front end's drift over the loop could have made); the accepted ones become
+  closure edges (Cauchy kernel), and `perception.pose_graph` re-optimises and switches off the
+  closures the optimised graph still contradicts, so one false closure cannot bend a map.
 - Output: every scan's pose from its keyframe; the map from hits vs. free space (filled
   visible polygons) of the keyframes.
 
-Measured on the Intel Research Lab log (`python -m bench.slam_intel`, Kümmerle et al. 2009
-relations): 0.024 +- 0.040 m, 0.33 +- 0.34 deg with loop closure; 0.79 m without it (the
-front end alone drifts over the loops); GMapping 0.070, graph mapping 0.031, Cartographer
-0.023. Why the field is unsigned here and the guided person is masked: see `_scan_field` and
-`records_from_ranges`.
+Measured with `python -m bench.slam` (Kümmerle et al. 2009 relations): see that benchmark
+and the README for the figures on Intel and ACES. Why the field is unsigned here and the guided
+person is masked: see `scan_field` and `records_from_ranges`.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from core.se2 import compose, relative
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from perception.carmen import load_clf, load_relations, relations_error
+from perception.map_consistency import double_wall_share
 from perception.mapping import (
     MappingConfig,
     MappingError,
@@ -25,6 +26,7 @@ from perception.mapping import (
     match_closure,
     records_from_lcm_log,
     records_from_ranges,
+    render_map,
     scan_field,
     to_world,
     verify_closure,
@@ -35,6 +37,11 @@ from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
 ACES = SHARED_DATA / "lidar" / "aces.clf.bz2"
+MIT = SHARED_DATA / "lidar" / "mit-csail.clf.bz2"
+ACES_SEGMENT_BOUND_M = 0.05  # graph mapping's figure on all of ACES is 0.044 m
+# Doubled walls: the ACES map at 0.040 m on its relations has 2.8 % (doors, furniture); with
+# half its trajectory shifted 0.1 m, 4.1 %; from raw odometry 6.4 %.
+DOUBLE_WALL_BOUND = 0.035
 START = (4.0, 4.7, 0.0)
 
 
@@ -231,6 +238,38 @@ def test_intel_slice_beats_odometry():
     assert ours["relations_used"] == odo["relations_used"] > 30
     assert ours["trans_mean_m"] < 0.04
     assert ours["rot_mean_deg"] < odo["rot_mean_deg"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ACES.exists(), reason="real data not present")
+def test_aces_segment_maps_within_a_bound():
+    """The first 1500 ACES scans (210 of its relations): out along the corridors and back."""
+    log = load_clf(ACES, max_scans=1500)
+    rel = load_relations(ACES.with_name("aces.relations"))
+    cfg = MappingConfig()
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    res = build_trajectory(recs, cfg)
+    ours = relations_error(res.times, res.poses, rel)
+    odo = relations_error(log.times, log.odometry, rel)
+    assert ours["relations_used"] == odo["relations_used"] > 200
+    assert ours["trans_mean_m"] < ACES_SEGMENT_BOUND_M < odo["trans_mean_m"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MIT.exists(), reason="real data not present")
+def test_mit_csail_map_has_no_double_walls():
+    """MIT CSAIL has no relations: its map must be consistent, no wall seen twice."""
+    log = load_clf(MIT)
+    cfg = MappingConfig()
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    res = build_trajectory(recs, cfg)
+    ours = double_wall_share(render_map(recs, res.poses, cfg))
+    odometry = double_wall_share(render_map(recs, log.odometry, cfg))
+    assert ours < DOUBLE_WALL_BOUND < odometry
 
 
 @pytest.mark.parametrize(
