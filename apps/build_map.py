@@ -1,6 +1,6 @@
 """Build a ROS map_server map (PGM + YAML) and the estimated trajectory (CSV) from a CARMEN
 `.clf` / `.clf.bz2` log or an LCM log of a run (`lidar_scan` + `state_estimator`), by
-incremental scan matching with loop closure (`perception.mapping`).
+incremental scan matching with loop closure (`mapping.slam`).
 
     python -m apps.build_map INPUT --out DIR/map.yaml [--trajectory PATH] [--resolution M]
 """
@@ -13,11 +13,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from core.cli import UserError, parser, run_main
-from perception.carmen import LogError, load_clf
-from perception.mapping import (
+from mapping.carmen import load_clf
+from mapping.slam import (
     MappingConfig,
-    MappingError,
     ScanRecord,
     build_trajectory,
     records_from_lcm_log,
@@ -25,6 +23,7 @@ from perception.mapping import (
     render_map,
     write_trajectory,
 )
+from runtime.cli import UserError, parser, run_main
 
 
 class ScanProgress:
@@ -58,16 +57,14 @@ def _is_carmen(path: Path) -> bool:
 
 
 def load_records(path: Path, cfg: MappingConfig, max_scans: int | None) -> list[ScanRecord]:
-    """The scans of a CARMEN or LCM log; an unreadable log is a UserError."""
-    try:
-        if _is_carmen(path):
-            log = load_clf(path, max_scans=max_scans)
-            return records_from_ranges(
-                log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
-            )
-        return records_from_lcm_log(path, cfg)[:max_scans]
-    except (LogError, MappingError) as exc:
-        raise UserError(str(exc)) from None
+    """The scans of a CARMEN or LCM log (an unreadable one raises `LogError` /
+    `MappingError`, which `run_main` reports as one line)."""
+    if _is_carmen(path):
+        log = load_clf(path, max_scans=max_scans)
+        return records_from_ranges(
+            log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+        )
+    return records_from_lcm_log(path, cfg)[:max_scans]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -91,10 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         MappingConfig(), resolution=args.resolution, loop_closure=not args.no_loop_closure
     )
     records = load_records(args.input, cfg, args.max_scans)
-    try:
-        result = build_trajectory(records, cfg, progress=ScanProgress(args.input.name))
-    except MappingError as exc:
-        raise UserError(str(exc)) from None
+    result = build_trajectory(records, cfg, progress=ScanProgress(args.input.name))
     grid = render_map(records, result.poses, cfg, name=args.out.stem)
     try:
         yaml_path = grid.save(args.out)

@@ -1,8 +1,8 @@
-"""Real-data check of the mapping pipeline (issues 4, 14): run `perception.mapping` on CARMEN
+"""Real-data check of the mapping pipeline (issues 4, 14): run `mapping.slam` on CARMEN
 logs, score each trajectory with the Kümmerle et al. (2009) relations metric beside the
 published figures for that log (the reference table of the data README next to the logs) and
 the raw odometry, measure the time per scan, and check the map for doubled walls
-(`perception.map_consistency`), the one check a log without relations allows.
+(`mapping.consistency`), the one check a log without relations allows.
 
     python -m bench.slam [--log PATH [--relations PATH]] [--max-scans N] [--map-out DIR]
         [--front-end-row]
@@ -22,10 +22,10 @@ from pathlib import Path
 
 from apps.build_map import ScanProgress, load_records
 from bench.common import machine, print_table, write_json
-from core.cli import UserError, parser, run_main
-from perception.carmen import LogError, load_clf, load_relations, relations_error
-from perception.map_consistency import double_wall_share
-from perception.mapping import MappingConfig, build_trajectory, render_map, write_trajectory
+from mapping.carmen import load_clf, load_relations, relations_error
+from mapping.consistency import double_wall_share
+from mapping.slam import MappingConfig, build_trajectory, render_map, write_trajectory
+from runtime.cli import UserError, parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
 LIDAR = ROOT.parent / "shared" / "data" / "real" / "lidar"
@@ -180,10 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rel = args.relations
         if rel is None and log.with_name(f"{log_name(log)}.relations").is_file():
             rel = log.with_name(f"{log_name(log)}.relations")
-        try:
-            run_log(log, rel, args.max_scans, args.map_out, args.front_end_row)
-        except LogError as exc:
-            raise UserError(str(exc)) from None
+        run_log(log, rel, args.max_scans, args.map_out, args.front_end_row)
     return 0
 
 

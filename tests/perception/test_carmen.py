@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from core.se2 import compose
-from perception.carmen import LogError, Relations, load_clf, load_relations, relations_error
+from domain.se2 import compose
+from mapping.carmen import LogError, Relations, load_clf, load_relations, relations_error
 from tests.conftest import SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"

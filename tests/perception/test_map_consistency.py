@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from perception.map_consistency import double_wall_share
+from domain.occupancy_map import OccupancyGrid
+from mapping.consistency import double_wall_share
 
 
 def _grid(wall_rows: list[int], free_rows: range) -> OccupancyGrid:

@@ -11,7 +11,7 @@ an LCM log of a run, to a trajectory and a ROS map_server occupancy grid.
   against older submaps near it. Each candidate is verified before it enters the graph
   (`verify_closure`: well explained, unambiguous across rotations and along corridors, and a
   correction the front end's drift over the loop could have made); the accepted ones become
-  closure edges (Cauchy kernel), and `perception.pose_graph` re-optimises and switches off the
+  closure edges (Cauchy kernel), and `mapping.pose_graph` re-optimises and switches off the
   closures the optimised graph still contradicts, so one false closure cannot bend a map.
 - Output: every scan's pose from its keyframe; the map from hits vs. free space (filled
   visible polygons) of the keyframes.
@@ -34,15 +34,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
-from core.se2 import compose, inverse, relative, wrap_angle
-from perception.pose_graph import PoseGraph
+from domain.errors import InputError
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import compose, inverse, relative, wrap_angle
+from mapping.pose_graph import PoseGraph
 from perception.scan_matching import LikelihoodField, MatchResult, scan_to_points
 
 Pose = tuple[float, float, float]
 
 
-class MappingError(Exception):
+class MappingError(InputError):
     """Input the mapper cannot use (an unreadable or empty log); entry points report it as one
     line."""
 

@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from core.se2 import compose, inverse
+from domain.errors import InputError
+from domain.se2 import compose, inverse
 
 # Intel/Freiburg logs write 81.83 (SICK's "no return"); anything this far is not a wall.
 NO_RETURN_RANGE = 80.0  # [m]
 
 
-class LogError(Exception):
+class LogError(InputError):
     """A log or relations file that cannot be read as one (the entry points report it as one
     line)."""
 

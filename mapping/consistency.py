@@ -16,7 +16,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 
 
 def _wall_normals(occupied: np.ndarray, sigma_cells: float) -> tuple[np.ndarray, np.ndarray]:
