@@ -20,11 +20,17 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from apps.build_map import ScanProgress, load_records
+from apps.build_map import ScanProgress
 from bench.common import machine, print_table, write_json
 from mapping.carmen import load_clf, load_relations, relations_error
 from mapping.consistency import double_wall_share
-from mapping.slam import MappingConfig, build_trajectory, render_map, write_trajectory
+from mapping.slam import (
+    MappingConfig,
+    build_trajectory,
+    records_from_ranges,
+    render_map,
+    write_trajectory,
+)
 from runtime.cli import UserError, parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,8 +97,15 @@ def run_log(
     name = log_name(log_path)
     t0 = time.perf_counter()
     cfg = MappingConfig()
-    records = load_records(log_path, cfg, max_scans)
     odometry = load_clf(log_path, max_scans=max_scans)
+    records = records_from_ranges(
+        odometry.times,
+        odometry.ranges,
+        odometry.angle_min,
+        odometry.angle_increment,
+        odometry.odometry,
+        cfg,
+    )
     relations = load_relations(relations_path) if relations_path is not None else None
     print(f"{log_path.name}: {len(records)} scans, read in {time.perf_counter() - t0:.1f} s")
     results: dict = {"log": str(log_path), "scans": len(records), "runs": []}

@@ -2,7 +2,8 @@
 the real-data check of the mapping pipeline (issue 4; formats in ../shared/data/real/README.md).
 
 - `load_clf` reads `FLASER` lines: `FLASER n r_1..r_n x y theta odom_x odom_y odom_theta
-  ipc_timestamp ipc_hostname logger_timestamp`, the beams spanning -90..+90 deg evenly.
+  ipc_timestamp ipc_hostname logger_timestamp`, the beams spanning -90..+90 deg evenly, and
+  `ODOM x y theta tv rv accel ipc_timestamp ...` lines to interpolate each scan's odometry.
 - `load_relations` reads `t1 t2 dx dy dz roll pitch yaw` (t = a FLASER ipc_timestamp).
 - `relations_error`: for each relation, δ_est = pose(t1)⁻¹ ∘ pose(t2) and the error
   δ_ref⁻¹ ∘ δ_est; mean and standard deviation of its translation norm [m] and |rotation| [rad]

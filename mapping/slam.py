@@ -70,7 +70,7 @@ class MappingConfig:
     closure_distinct_xy: float = 0.3  # a closure must fit better than shifted this far [m]
     closure_distinctness: float = 0.03  # ... by this share of its score [0, 1]
     closure_drift_xy: float = 0.2  # a closure may correct the estimate by at most this ... [m]
-    closure_drift_rate: float = 0.05  # ... plus this per metre travelled round the loop [m/m]
+    closure_drift_rate: float = 0.03  # ... plus this per metre travelled round the loop [m/m]
     closure_drift_theta: float = 0.1  # ... and by this much heading ... [rad]
     closure_drift_theta_rate: float = 0.01  # ... plus this per metre round the loop [rad/m]
     closure_outlier_chi2: float = 16.3  # after optimising, a closure this far off is dropped [-]
@@ -501,7 +501,9 @@ def verify_closure(
         scans taken 1-10 m further along a corridor scored within 1-2 % of their best fit
         shifted, a scan from that place 6 %);
     (3) agree with the front end's estimate over the loop within the drift that can build up
-        over the loop's length (`closure_drift_*`)."""
+        over the loop's length (`closure_drift_*`: the largest corrections of closures on loops
+        over 50 m were 1.8 % of the loop on Intel and 1.0 % on ACES; a group of closures 1.1-1.4 m
+        off after 24 m on ACES, 5 %, was false)."""
     refined = match.refined
     if not refined or refined[0].inlier_fraction < cfg.closure_quality:
         return "poor fit"

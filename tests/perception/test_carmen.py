@@ -145,3 +145,31 @@ def test_bad_relations_files(tmp_path):
     p.write_text("")
     with pytest.raises(LogError, match="no relations"):
         load_relations(p)
+
+
+def test_scan_odometry_is_interpolated_from_odom_lines(tmp_path):
+    """A FLASER line carries the last odometry received; the scan's own is interpolated
+    between the ODOM lines around its timestamp (yaw across +-pi too); a scan outside their
+    span keeps its line's pose. `max_scans` still reads the ODOM line after the last scan."""
+    beams = " ".join(["1.0"] * 3)
+    p = tmp_path / "odom.clf"
+    p.write_text(
+        "\n".join(
+            [
+                "FLASER 3 " + beams + " 0 0 0 9 9 3.0 0.5 h 0",  # before the first ODOM
+                "ODOM 0.0 0.0 3.1 0 0 0 1.0 h 0",
+                "FLASER 3 " + beams + " 0 0 0 0.0 0.0 3.1 1.25 h 0",
+                "ODOM 1.0 2.0 -3.1 0 0 0 2.0 h 0",
+                "FLASER 3 " + beams + " 0 0 0 1.0 2.0 -3.1 2.5 h 0",
+            ]
+        )
+        + "\n"
+    )
+    log = load_clf(p)
+    np.testing.assert_allclose(log.odometry[0], [9.0, 9.0, 3.0])
+    np.testing.assert_allclose(log.odometry[1][:2], [0.25, 0.5])
+    expected_yaw = 3.1 + 0.25 * (2 * math.pi - 6.2)
+    assert math.cos(log.odometry[1][2] - expected_yaw) == pytest.approx(1.0)
+    np.testing.assert_allclose(log.odometry[2], [1.0, 2.0, -3.1])
+    head = load_clf(p, max_scans=2)
+    np.testing.assert_allclose(head.odometry[1][:2], [0.25, 0.5])
