@@ -8,8 +8,6 @@ incremental scan matching with loop closure (`mapping.slam`).
 from __future__ import annotations
 
 import dataclasses
-import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,33 +21,7 @@ from mapping.slam import (
     render_map,
     write_trajectory,
 )
-from runtime.cli import UserError, parser, run_main
-
-
-class ScanProgress:
-    """The mapper's progress as one line on stderr, at most ~4 updates per second: scans done,
-    rate and the time left, so a user mapping a building knows how long to wait."""
-
-    def __init__(self, label: str, stream=sys.stderr) -> None:
-        self.label = label
-        self.stream = stream
-        self.start = time.perf_counter()
-        self.last = 0.0
-
-    def __call__(self, done: int, total: int, quality: float) -> None:
-        now = time.perf_counter()
-        if now - self.last < 0.25 and done < total:
-            return
-        self.last = now
-        rate = done / max(now - self.start, 1e-9)
-        self.stream.write(
-            f"\r{self.label}: {done}/{total} scans ({100 * done / total:5.1f} %), "
-            f"{rate:4.0f} scans/s, ~{(total - done) / max(rate, 1e-9) / 60:.1f} min left, "
-            f"match quality {quality:.2f}\033[K"
-        )
-        if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
+from runtime.cli import ProgressLine, UserError, parser, run_main
 
 
 def _is_carmen(path: Path) -> bool:
@@ -88,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         MappingConfig(), resolution=args.resolution, loop_closure=not args.no_loop_closure
     )
     records = load_records(args.input, cfg, args.max_scans)
-    result = build_trajectory(records, cfg, progress=ScanProgress(args.input.name))
+    result = build_trajectory(records, cfg, progress=ProgressLine(args.input.name, unit="scans"))
     grid = render_map(records, result.poses, cfg, name=args.out.stem)
     try:
         yaml_path = grid.save(args.out)

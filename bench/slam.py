@@ -20,7 +20,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from apps.build_map import ScanProgress
 from bench.common import machine, print_table, write_json
 from mapping.carmen import load_clf, load_relations, relations_error
 from mapping.consistency import double_wall_share
@@ -31,7 +30,7 @@ from mapping.slam import (
     render_map,
     write_trajectory,
 )
-from runtime.cli import UserError, parser, run_main
+from runtime.cli import ProgressLine, UserError, parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
 LIDAR = ROOT.parent / "shared" / "data" / "real" / "lidar"
@@ -119,7 +118,7 @@ def run_log(
         runs.append(("ours: no loop closure", dataclasses.replace(cfg, loop_closure=False)))
     full = None
     for method, c in runs:
-        res = build_trajectory(records, c, progress=ScanProgress(f"{name}: {method}"))
+        res = build_trajectory(records, c, progress=ProgressLine(f"{name}: {method}", unit="scans"))
         grid = render_map(records, res.poses, c, name=name)
         doubled = double_wall_share(grid)
         err = relations_error(res.times, res.poses, relations) if relations else None

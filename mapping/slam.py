@@ -532,9 +532,10 @@ def build_trajectory(
     records: list[ScanRecord],
     config: MappingConfig,
     *,
-    progress: Callable[[int, int, float], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> MappingResult:
-    """Run the mapper over `records` (a final optimisation closes the books)."""
+    """Run the mapper over `records` (a final optimisation closes the books); `progress` is
+    called with (scans done, total) after each scan."""
     if not records:
         raise MappingError("no scans to map")
     start = time.perf_counter()
@@ -543,7 +544,7 @@ def build_trajectory(
     for k, rec in enumerate(records):
         quality[k] = mapper.add(rec)
         if progress is not None:
-            progress(k + 1, len(records), float(quality[k]))
+            progress(k + 1, len(records))
     if config.loop_closure and mapper.closures:
         mapper.optimize(iterations=config.optimize_iterations * 2)
     return MappingResult(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 from domain.errors import InputError
@@ -32,3 +33,28 @@ def run_main(main: Callable[[Sequence[str] | None], int | None]) -> None:
 def parser(prog: str, description: str) -> argparse.ArgumentParser:
     """An ArgumentParser that prints usage and exits 2 on a bad command line (argparse's way)."""
     return argparse.ArgumentParser(prog=prog, description=description)
+
+
+class ProgressLine:
+    """Progress of long work as one line on stderr, redrawn at most ~4 times a second: done /
+    total, rate and the time left, so a user knows how long to wait."""
+
+    def __init__(self, label: str, unit: str = "items", stream=sys.stderr) -> None:
+        self.label, self.unit, self.stream = label, unit, stream
+        self.start = time.perf_counter()
+        self.last = 0.0
+
+    def __call__(self, done: int, total: int, note: str = "") -> None:
+        now = time.perf_counter()
+        if now - self.last < 0.25 and done < total:
+            return
+        self.last = now
+        rate = done / max(now - self.start, 1e-9)
+        left = (total - done) / max(rate, 1e-9) / 60
+        self.stream.write(
+            f"\r{self.label}: {done}/{total} {self.unit} ({100 * done / total:5.1f} %), "
+            f"{rate:.0f} {self.unit}/s, ~{left:.1f} min left{', ' + note if note else ''}\033[K"
+        )
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
