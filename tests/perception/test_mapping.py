@@ -45,36 +45,10 @@ DOUBLE_WALL_BOUND = 0.035
 START = (4.0, 4.7, 0.0)
 
 
-def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
-    rng = np.random.default_rng(0)
-    truth = [(0.0, 0.0, 0.0)]
-    for k in range(40):  # a 5 m square, four times round
-        truth.append(compose(truth[-1], (0.5, 0.0, math.pi / 2 if k % 10 == 9 else 0.0)))
-    est = [truth[0]]
-    for a, b in itertools.pairwise(truth):
-        z = relative(a, b)
-        est.append(compose(est[-1], tuple(np.add(z, rng.normal(0, 0.02, 3)))))
-    g = PoseGraph()
-    for p in est:
-        g.add_node(p)
-    info = np.diag([2500.0, 2500.0, 2500.0])
-    for k in range(1, len(est)):
-        g.add_edge(k - 1, k, relative(est[k - 1], est[k]), info)
-    for k in range(10, len(truth), 10):  # the true closures, once per lap
-        g.add_edge(k - 10, k, relative(truth[k - 10], truth[k]), info, robust=True)
-    g.add_edge(3, 25, (5.0, 5.0, 1.0), info, robust=True)  # a wrong closure
-    before = np.abs(np.array(est)[:, :2] - np.array(truth)[:, :2]).max()
-    g.optimize()
-    after = np.abs(g.poses[:, :2] - np.array(truth)[:, :2]).max()
-    assert before > 0.5
-    assert after < 0.15
-    assert g.poses[0] == pytest.approx(truth[0], abs=1e-6)  # the origin stays put
-
-
 def _square_graph(false_closures: list[tuple[int, int]]):
-    """The 40-node noisy square loop with one true closure per side and `false_closures`
-    (i, j) pairs each claimed 1 m off the truth along the way: a plausible wrong match, well
-    inside the closure search window. Returns the graph and the true poses."""
+    """A 5 m square driven once as 40 noisy odometry steps, one true closure per side, and
+    `false_closures` (i, j) pairs each claimed 1 m off the truth along the way: a plausible
+    wrong match, well inside the closure search window. Returns the graph and the truth."""
     rng = np.random.default_rng(0)
     truth = [(0.0, 0.0, 0.0)]
     for k in range(40):
@@ -93,6 +67,18 @@ def _square_graph(false_closures: list[tuple[int, int]]):
     for i, j in false_closures:
         g.add_edge(i, j, compose(relative(truth[i], truth[j]), (1.0, 0.0, 0.0)), info, robust=True)
     return g, np.array(truth)
+
+
+def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
+    g, truth = _square_graph([])
+    info = np.diag([2500.0, 2500.0, 2500.0])
+    g.add_edge(3, 25, (5.0, 5.0, 1.0), info, robust=True)  # a wrong closure, far off
+    before = np.abs(g.poses[:, :2] - truth[:, :2]).max()
+    g.optimize()
+    after = np.abs(g.poses[:, :2] - truth[:, :2]).max()
+    assert before > 0.5
+    assert after < 0.15
+    assert g.poses[0] == pytest.approx(truth[0], abs=1e-6)  # the origin stays put
 
 
 @pytest.mark.parametrize("false_closures", [[(2, 22)], [(2, 22), (3, 23)]])
@@ -225,16 +211,20 @@ def test_lcm_log_without_scans_is_a_user_error(tmp_path):
 
 
 @pytest.mark.skipif(not INTEL.exists(), reason="real data not present")
-def test_intel_slice_beats_odometry():
-    log = load_clf(INTEL, max_scans=600)
-    rel = load_relations(INTEL.with_name("intel.relations"))
+def _map_head(log_path, scans: int) -> tuple[dict, dict]:
+    """Relations metric of our trajectory and of the raw odometry over a log's first scans."""
+    log = load_clf(log_path, max_scans=scans)
+    rel = load_relations(log_path.with_name(log_path.name.split(".")[0] + ".relations"))
     cfg = MappingConfig()
     recs = records_from_ranges(
         log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
     )
     res = build_trajectory(recs, cfg)
-    ours = relations_error(res.times, res.poses, rel)
-    odo = relations_error(log.times, log.odometry, rel)
+    return relations_error(res.times, res.poses, rel), relations_error(log.times, log.odometry, rel)
+
+
+def test_intel_slice_beats_odometry():
+    ours, odo = _map_head(INTEL, 600)
     assert ours["relations_used"] == odo["relations_used"] > 30
     assert ours["trans_mean_m"] < 0.04
     assert ours["rot_mean_deg"] < odo["rot_mean_deg"]
@@ -244,15 +234,7 @@ def test_intel_slice_beats_odometry():
 @pytest.mark.skipif(not ACES.exists(), reason="real data not present")
 def test_aces_segment_maps_within_a_bound():
     """The first 1500 ACES scans (210 of its relations): out along the corridors and back."""
-    log = load_clf(ACES, max_scans=1500)
-    rel = load_relations(ACES.with_name("aces.relations"))
-    cfg = MappingConfig()
-    recs = records_from_ranges(
-        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
-    )
-    res = build_trajectory(recs, cfg)
-    ours = relations_error(res.times, res.poses, rel)
-    odo = relations_error(log.times, log.odometry, rel)
+    ours, odo = _map_head(ACES, 1500)
     assert ours["relations_used"] == odo["relations_used"] > 200
     assert ours["trans_mean_m"] < ACES_SEGMENT_BOUND_M < odo["trans_mean_m"]
 
