@@ -502,8 +502,9 @@ def verify_closure(
         shifted, a scan from that place 6 %);
     (3) agree with the front end's estimate over the loop within the drift that can build up
         over the loop's length (`closure_drift_*`: the largest corrections of closures on loops
-        over 50 m were 1.8 % of the loop on Intel and 1.0 % on ACES; a group of closures 1.1-1.4 m
-        off after 24 m on ACES, 5 %, was false)."""
+        over 50 m were 1.8 % of the loop on Intel and 1.2 % on ACES; on ACES a group of closures
+        1.05-1.4 m off after 13-25 m, 4-8 %, turned down at 3 % instead of 5 %: 0.0376 ->
+        0.0362 m on its relations)."""
     refined = match.refined
     if not refined or refined[0].inlier_fraction < cfg.closure_quality:
         return "poor fit"
