@@ -72,7 +72,7 @@ def _odom_line(parts: list[str]) -> tuple[float, float, float, float] | None:
 
 
 def _interpolate_odometry(times: np.ndarray, odom: np.ndarray, flaser: np.ndarray) -> np.ndarray:
-    """Odometry at each scan time, interpolated between the ODOM lines (time-sorted) around
+    """Odometry at each scan time, interpolated between the ODOM lines (in time order) around
     it; scans outside their span keep the FLASER line's pose."""
     t = odom[:, 0]
     inside = (times >= t[0]) & (times <= t[-1])
@@ -89,10 +89,12 @@ def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
     and skipped; a file without any FLASER line is a LogError.
 
     The odometry of each scan is interpolated at its timestamp from the log's ODOM lines when
-    it has them: the pose written on a FLASER line is the last odometry message received,
-    up to one odometry period old (on ACES, whose odometry comes at ~5.5 Hz, the raw odometry
-    over scans 4600-5200 is 0.056 m off the relations with the FLASER poses, 0.041 m
-    interpolated)."""
+    it has them and the log's clock only runs forwards: the pose written on a FLASER line is
+    the last odometry message received, up to one odometry period old (on ACES, odometry at
+    ~5.5 Hz, the raw odometry over scans 4600-5200 is 0.056 m off the relations with the
+    FLASER poses, 0.041 m interpolated). Intel's timestamps jump back 0.26 s about once a
+    second (631 times): there the FLASER poses are better (0.027 vs 0.043 m over the same
+    scans) and are kept."""
     path = Path(path)
     times, ranges, amin, ainc, odom = [], [], [], [], []
     odom_lines: list[tuple[float, float, float, float]] = []
@@ -134,9 +136,9 @@ def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
         raise LogError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
     t = np.asarray(times)
     pose = np.asarray(odom, dtype=np.float64).reshape(-1, 3)
-    if len(odom_lines) >= 2:
-        ol = np.asarray(odom_lines)
-        pose = _interpolate_odometry(t, ol[np.argsort(ol[:, 0], kind="stable")], pose)
+    ol = np.asarray(odom_lines).reshape(-1, 4)
+    if len(ol) >= 2 and np.all(np.diff(ol[:, 0]) >= 0) and np.all(np.diff(t) >= 0):
+        pose = _interpolate_odometry(t, ol, pose)
     return LaserLog(t, ranges, np.asarray(amin), np.asarray(ainc), pose, skipped)
 
 

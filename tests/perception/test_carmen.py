@@ -173,3 +173,19 @@ def test_scan_odometry_is_interpolated_from_odom_lines(tmp_path):
     np.testing.assert_allclose(log.odometry[2], [1.0, 2.0, -3.1])
     head = load_clf(p, max_scans=2)
     np.testing.assert_allclose(head.odometry[1][:2], [0.25, 0.5])
+
+
+def test_a_clock_that_runs_backwards_keeps_the_flaser_odometry(tmp_path):
+    beams = " ".join(["1.0"] * 3)
+    p = tmp_path / "backwards.clf"
+    p.write_text(
+        "\n".join(
+            [
+                "ODOM 0.0 0.0 0.0 0 0 0 2.0 h 0",
+                "ODOM 1.0 0.0 0.0 0 0 0 1.0 h 0",  # earlier than the line before
+                "FLASER 3 " + beams + " 0 0 0 0.3 0.0 0.0 1.5 h 0",
+            ]
+        )
+        + "\n"
+    )
+    np.testing.assert_allclose(load_clf(p).odometry[0], [0.3, 0.0, 0.0])
