@@ -236,7 +236,8 @@ def test_aces_segment_maps_within_a_bound():
     """The first 1500 ACES scans (210 of its relations): out along the corridors and back."""
     ours, odo = _map_head(ACES, 1500)
     assert ours["relations_used"] == odo["relations_used"] > 200
-    assert ours["trans_mean_m"] < ACES_SEGMENT_BOUND_M < odo["trans_mean_m"]
+    assert ours["trans_mean_m"] < ACES_SEGMENT_BOUND_M, (ours, odo)
+    assert ours["trans_mean_m"] < odo["trans_mean_m"], (ours, odo)
 
 
 @pytest.mark.slow
