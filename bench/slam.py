@@ -107,7 +107,12 @@ def run_log(
     )
     relations = load_relations(relations_path) if relations_path is not None else None
     print(f"{log_path.name}: {len(records)} scans, read in {time.perf_counter() - t0:.1f} s")
-    results: dict = {"log": str(log_path), "scans": len(records), "runs": []}
+    results: dict = {
+        "log": str(log_path),
+        "scans": len(records),
+        "load_avg_1min_start": machine()["load_avg_1min"],  # `machine` has the one at the end
+        "runs": [],
+    }
     rows = []
     if relations is not None:
         odo = relations_error(odometry.times, odometry.odometry, relations)
@@ -168,7 +173,6 @@ def run_log(
         path = grid.save(map_out / name / "map.yaml")
         write_trajectory(map_out / name / "trajectory.csv", res)
         print(f"wrote {path} and {map_out / name / 'trajectory.csv'}")
-    results["load_avg_1min_end"] = machine()["load_avg_1min"]
     write_json(f"slam_{name}", results)
     return results
 
