@@ -4,7 +4,7 @@
 #   python -m apps.build_map /work/shared/data/real/lidar/intel.clf.bz2 --out /tmp/intel/map.yaml
 #   python -m scenarios.crop_map /tmp/intel/map.yaml --out scenarios/real_intel/map.yaml \
 #       --box -2 15.5 -20 -3 --resolution 0.1 --unknown-as-wall
-# Mapping quality: good (0.024 m on the Kuemmerle relations, bench.slam); clutter in rooms.
+# Mapping quality: good (0.018 m on the Kuemmerle relations, bench.slam); clutter in rooms.
 name: real_intel
 map: map.yaml
 start: {x: 1.0, y: -18.65, theta: 0.0}
