@@ -14,18 +14,29 @@ from pathlib import Path
 from mapping.carmen import load_clf
 from mapping.slam import (
     MappingConfig,
-    Progress,
+    ScanRecord,
     build_trajectory,
     records_from_lcm_log,
     records_from_ranges,
     render_map,
     write_trajectory,
 )
-from runtime.cli import UserError, parser, run_main
+from runtime.cli import ProgressLine, UserError, parser, run_main
 
 
 def _is_carmen(path: Path) -> bool:
     return path.name.endswith((".clf", ".clf.bz2"))
+
+
+def load_records(path: Path, cfg: MappingConfig, max_scans: int | None) -> list[ScanRecord]:
+    """The scans of a CARMEN or LCM log (an unreadable one raises `LogError` /
+    `MappingError`, which `run_main` reports as one line)."""
+    if _is_carmen(path):
+        log = load_clf(path, max_scans=max_scans)
+        return records_from_ranges(
+            log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+        )
+    return records_from_lcm_log(path, cfg)[:max_scans]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -48,14 +59,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     cfg = dataclasses.replace(
         MappingConfig(), resolution=args.resolution, loop_closure=not args.no_loop_closure
     )
-    if _is_carmen(args.input):
-        log = load_clf(args.input, max_scans=args.max_scans)
-        records = records_from_ranges(
-            log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
-        )
-    else:
-        records = records_from_lcm_log(args.input, cfg)[: args.max_scans]
-    result = build_trajectory(records, cfg, progress=Progress(args.input.name))
+    records = load_records(args.input, cfg, args.max_scans)
+    result = build_trajectory(records, cfg, progress=ProgressLine(args.input.name, unit="scans"))
     grid = render_map(records, result.poses, cfg, name=args.out.stem)
     try:
         yaml_path = grid.save(args.out)
@@ -63,7 +68,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         raise UserError(f"cannot write the map: {exc}") from None
     print(
-        f"{len(records)} scans in {result.seconds:.1f} s, {result.closures} loop closures, "
+        f"{len(records)} scans in {result.seconds:.1f} s "
+        f"({1e3 * result.seconds / len(records):.1f} ms per scan), "
+        f"{result.closures - result.dropped_closures} loop closures "
+        f"({result.dropped_closures} dropped as inconsistent), "
         f"{result.rescued} rescued matches; wrote {yaml_path}, {yaml_path.with_suffix('.pgm')}, "
         f"{traj}"
     )

@@ -2,7 +2,8 @@
 the real-data check of the mapping pipeline (issue 4; formats in ../shared/data/real/README.md).
 
 - `load_clf` reads `FLASER` lines: `FLASER n r_1..r_n x y theta odom_x odom_y odom_theta
-  ipc_timestamp ipc_hostname logger_timestamp`, the beams spanning -90..+90 deg evenly.
+  ipc_timestamp ipc_hostname logger_timestamp`, the beams spanning -90..+90 deg evenly, and
+  `ODOM x y theta tv rv accel ipc_timestamp ...` lines to interpolate each scan's odometry.
 - `load_relations` reads `t1 t2 dx dy dz roll pitch yaw` (t = a FLASER ipc_timestamp).
 - `relations_error`: for each relation, δ_est = pose(t1)⁻¹ ∘ pose(t2) and the error
   δ_ref⁻¹ ∘ δ_est; mean and standard deviation of its translation norm [m] and |rotation| [rad]
@@ -18,11 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
+from domain.errors import InputError
 from domain.se2 import compose, inverse
-from runtime.cli import UserError
 
 # Intel/Freiburg logs write 81.83 (SICK's "no return"); anything this far is not a wall.
 NO_RETURN_RANGE = 80.0  # [m]
+
+
+class LogError(InputError):
+    """A log or relations file that cannot be read as one (the entry points report it as one
+    line)."""
 
 
 @dataclass(frozen=True)
@@ -53,19 +59,59 @@ def _open_text(path: Path):
             return bz2.open(path, "rt")
         return path.open("rt")
     except OSError as exc:
-        raise UserError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def _odom_line(parts: list[str]) -> tuple[float, float, float, float] | None:
+    """(ipc_timestamp, x, y, theta) of an ODOM line, None when malformed."""
+    try:
+        v = [float(parts[k]) for k in (7, 1, 2, 3)]
+    except (ValueError, IndexError):
+        return None
+    return (v[0], v[1], v[2], v[3]) if np.all(np.isfinite(v)) else None
+
+
+def _interpolate_odometry(times: np.ndarray, odom: np.ndarray, flaser: np.ndarray) -> np.ndarray:
+    """Odometry at each scan time, interpolated between the ODOM lines (in time order) around
+    it; scans outside their span keep the FLASER line's pose."""
+    t = odom[:, 0]
+    inside = (times >= t[0]) & (times <= t[-1])
+    out = flaser.copy()
+    yaw = np.unwrap(odom[:, 3])
+    for col, values in ((0, odom[:, 1]), (1, odom[:, 2]), (2, yaw)):
+        out[inside, col] = np.interp(times[inside], t, values)
+    out[:, 2] = np.arctan2(np.sin(out[:, 2]), np.cos(out[:, 2]))
+    return out
 
 
 def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
     """Read the FLASER scans of a CARMEN log (up to `max_scans`); malformed lines are counted
-    and skipped; a file without any FLASER line is a UserError."""
+    and skipped; a file without any FLASER line is a LogError.
+
+    The odometry of each scan is interpolated at its timestamp from the log's ODOM lines when
+    it has them and the log's clock only runs forwards: the pose written on a FLASER line is
+    the last odometry message received, up to one odometry period old (on ACES, odometry at
+    ~5.5 Hz, the raw odometry over scans 4600-5200 is 0.056 m off the relations with the
+    FLASER poses, 0.041 m interpolated). Intel's timestamps jump back 0.26 s about once a
+    second (631 times): there the FLASER poses are better (0.027 vs 0.043 m over the same
+    scans) and are kept."""
     path = Path(path)
     times, ranges, amin, ainc, odom = [], [], [], [], []
+    odom_lines: list[tuple[float, float, float, float]] = []
     skipped = 0
     with _open_text(path) as f:
         try:
             for line in f:
-                if not line.startswith("FLASER "):
+                if line.startswith("ODOM "):
+                    o = _odom_line(line.split())
+                    if o is not None:
+                        odom_lines.append(o)
+                        if max_scans is not None and len(times) >= max_scans:
+                            break  # the odometry just after the last scan is read
+                    continue
+                if not line.startswith("FLASER ") or (
+                    max_scans is not None and len(times) >= max_scans
+                ):
                     continue
                 parts = line.split()
                 try:
@@ -84,20 +130,16 @@ def load_clf(path: str | Path, *, max_scans: int | None = None) -> LaserLog:
                 ainc.append(math.pi / (n - 1))
                 odom.append(tail[3:6])
                 times.append(tail[6])
-                if max_scans is not None and len(times) >= max_scans:
-                    break
         except (OSError, EOFError, UnicodeDecodeError) as exc:
-            raise UserError(f"{path}: not a readable CARMEN log: {exc}") from None
+            raise LogError(f"{path}: not a readable CARMEN log: {exc}") from None
     if not times:
-        raise UserError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
-    return LaserLog(
-        np.asarray(times),
-        ranges,
-        np.asarray(amin),
-        np.asarray(ainc),
-        np.asarray(odom, dtype=np.float64).reshape(-1, 3),
-        skipped,
-    )
+        raise LogError(f"{path}: no FLASER lines (is it a CARMEN .clf log?)")
+    t = np.asarray(times)
+    pose = np.asarray(odom, dtype=np.float64).reshape(-1, 3)
+    ol = np.asarray(odom_lines).reshape(-1, 4)
+    if len(ol) >= 2 and np.all(np.diff(ol[:, 0]) >= 0) and np.all(np.diff(t) >= 0):
+        pose = _interpolate_odometry(t, ol, pose)
+    return LaserLog(t, ranges, np.asarray(amin), np.asarray(ainc), pose, skipped)
 
 
 def load_relations(path: str | Path) -> Relations:
@@ -112,14 +154,14 @@ def load_relations(path: str | Path) -> Relations:
                 try:
                     v = [float(p) for p in parts[:8]]
                 except ValueError:
-                    raise UserError(f"{path}:{k}: not a relation line") from None
+                    raise LogError(f"{path}:{k}: not a relation line") from None
                 if len(v) != 8:
-                    raise UserError(f"{path}:{k}: expected 8 numbers, got {len(v)}")
+                    raise LogError(f"{path}:{k}: expected 8 numbers, got {len(v)}")
                 rows.append((v[0], v[1], v[2], v[3], v[7]))
         except UnicodeDecodeError as exc:
-            raise UserError(f"{path}: not a text relations file: {exc}") from None
+            raise LogError(f"{path}: not a text relations file: {exc}") from None
     if not rows:
-        raise UserError(f"{path}: no relations")
+        raise LogError(f"{path}: no relations")
     a = np.asarray(rows)
     return Relations(a[:, 0], a[:, 1], a[:, 2:5])
 

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from domain.se2 import compose
-from mapping.carmen import Relations, load_clf, load_relations, relations_error
-from runtime.cli import UserError
+from mapping.carmen import LogError, Relations, load_clf, load_relations, relations_error
 from tests.conftest import SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
@@ -81,9 +80,9 @@ def test_malformed_lines_are_counted_and_skipped(tmp_path, slice_path):
 def test_log_without_scans_is_a_user_error(tmp_path, content):
     p = tmp_path / "empty.clf"
     p.write_text(content)
-    with pytest.raises(UserError, match="no FLASER"):
+    with pytest.raises(LogError, match="no FLASER"):
         load_clf(p)
-    with pytest.raises(UserError, match="cannot read"):
+    with pytest.raises(LogError, match="cannot read"):
         load_clf(tmp_path / "missing.clf")
 
 
@@ -138,11 +137,55 @@ def test_odometry_of_the_slice_scores_worse_than_nothing_moves(slice_path):
 def test_bad_relations_files(tmp_path):
     p = tmp_path / "r.relations"
     p.write_text("1 2 3\n")
-    with pytest.raises(UserError, match="expected 8"):
+    with pytest.raises(LogError, match="expected 8"):
         load_relations(p)
     p.write_text("a b c d e f g h\n")
-    with pytest.raises(UserError, match="not a relation"):
+    with pytest.raises(LogError, match="not a relation"):
         load_relations(p)
     p.write_text("")
-    with pytest.raises(UserError, match="no relations"):
+    with pytest.raises(LogError, match="no relations"):
         load_relations(p)
+
+
+def test_scan_odometry_is_interpolated_from_odom_lines(tmp_path):
+    """A FLASER line carries the last odometry received; the scan's own is interpolated
+    between the ODOM lines around its timestamp (yaw across +-pi too); a scan outside their
+    span keeps its line's pose. `max_scans` still reads the ODOM line after the last scan."""
+    beams = " ".join(["1.0"] * 3)
+    p = tmp_path / "odom.clf"
+    p.write_text(
+        "\n".join(
+            [
+                "FLASER 3 " + beams + " 0 0 0 9 9 3.0 0.5 h 0",  # before the first ODOM
+                "ODOM 0.0 0.0 3.1 0 0 0 1.0 h 0",
+                "FLASER 3 " + beams + " 0 0 0 0.0 0.0 3.1 1.25 h 0",
+                "ODOM 1.0 2.0 -3.1 0 0 0 2.0 h 0",
+                "FLASER 3 " + beams + " 0 0 0 1.0 2.0 -3.1 2.5 h 0",
+            ]
+        )
+        + "\n"
+    )
+    log = load_clf(p)
+    np.testing.assert_allclose(log.odometry[0], [9.0, 9.0, 3.0])
+    np.testing.assert_allclose(log.odometry[1][:2], [0.25, 0.5])
+    expected_yaw = 3.1 + 0.25 * (2 * math.pi - 6.2)
+    assert math.cos(log.odometry[1][2] - expected_yaw) == pytest.approx(1.0)
+    np.testing.assert_allclose(log.odometry[2], [1.0, 2.0, -3.1])
+    head = load_clf(p, max_scans=2)
+    np.testing.assert_allclose(head.odometry[1][:2], [0.25, 0.5])
+
+
+def test_a_clock_that_runs_backwards_keeps_the_flaser_odometry(tmp_path):
+    beams = " ".join(["1.0"] * 3)
+    p = tmp_path / "backwards.clf"
+    p.write_text(
+        "\n".join(
+            [
+                "ODOM 0.0 0.0 0.0 0 0 0 2.0 h 0",
+                "ODOM 1.0 0.0 0.0 0 0 0 1.0 h 0",  # earlier than the line before
+                "FLASER 3 " + beams + " 0 0 0 0.3 0.0 0.0 1.5 h 0",
+            ]
+        )
+        + "\n"
+    )
+    np.testing.assert_allclose(load_clf(p).odometry[0], [0.3, 0.0, 0.0])

@@ -18,44 +18,115 @@ from evaluation.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthet
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from mapping.carmen import load_clf, load_relations, relations_error
+from mapping.consistency import double_wall_share
 from mapping.pose_graph import PoseGraph
 from mapping.slam import (
     MappingConfig,
+    MappingError,
     build_trajectory,
+    match_closure,
     records_from_lcm_log,
     records_from_ranges,
+    render_map,
+    scan_field,
+    to_world,
+    verify_closure,
 )
 from runtime.cli import UserError
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA
 
 INTEL = SHARED_DATA / "lidar" / "intel.clf.bz2"
+ACES = SHARED_DATA / "lidar" / "aces.clf.bz2"
+MIT = SHARED_DATA / "lidar" / "mit-csail.clf.bz2"
+ACES_SEGMENT_BOUND_M = 0.05  # graph mapping's figure on all of ACES is 0.044 m
+# Doubled walls: the ACES map at 0.036 m on its relations has 1.7 % (doors, furniture); an
+# earlier one at 0.045 m 2.8 %, with half of that trajectory shifted 0.1 m 4.1 %, from raw
+# odometry 6.4 %.
+DOUBLE_WALL_BOUND = 0.035
 START = (4.0, 4.7, 0.0)
 
 
-def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
+def _square_graph(false_closures: list[tuple[int, int]]):
+    """A 5 m square driven once as 40 noisy odometry steps, one true closure per side, and
+    `false_closures` (i, j) pairs each claimed 1 m off the truth along the way: a plausible
+    wrong match, well inside the closure search window. Returns the graph and the truth."""
     rng = np.random.default_rng(0)
     truth = [(0.0, 0.0, 0.0)]
-    for k in range(40):  # a 5 m square, four times round
+    for k in range(40):
         truth.append(compose(truth[-1], (0.5, 0.0, math.pi / 2 if k % 10 == 9 else 0.0)))
     est = [truth[0]]
     for a, b in itertools.pairwise(truth):
-        z = relative(a, b)
-        est.append(compose(est[-1], tuple(np.add(z, rng.normal(0, 0.02, 3)))))
+        est.append(compose(est[-1], tuple(np.add(relative(a, b), rng.normal(0, 0.02, 3)))))
     g = PoseGraph()
     for p in est:
         g.add_node(p)
     info = np.diag([2500.0, 2500.0, 2500.0])
     for k in range(1, len(est)):
         g.add_edge(k - 1, k, relative(est[k - 1], est[k]), info)
-    for k in range(10, len(truth), 10):  # the true closures, once per lap
+    for k in range(10, len(truth), 10):
         g.add_edge(k - 10, k, relative(truth[k - 10], truth[k]), info, robust=True)
-    g.add_edge(3, 25, (5.0, 5.0, 1.0), info, robust=True)  # a wrong closure
-    before = np.abs(np.array(est)[:, :2] - np.array(truth)[:, :2]).max()
+    for i, j in false_closures:
+        g.add_edge(i, j, compose(relative(truth[i], truth[j]), (1.0, 0.0, 0.0)), info, robust=True)
+    return g, np.array(truth)
+
+
+def test_pose_graph_closes_a_loop_and_shrugs_off_a_wrong_closure():
+    g, truth = _square_graph([])
+    info = np.diag([2500.0, 2500.0, 2500.0])
+    g.add_edge(3, 25, (5.0, 5.0, 1.0), info, robust=True)  # a wrong closure, far off
+    before = np.abs(g.poses[:, :2] - truth[:, :2]).max()
     g.optimize()
-    after = np.abs(g.poses[:, :2] - np.array(truth)[:, :2]).max()
+    after = np.abs(g.poses[:, :2] - truth[:, :2]).max()
     assert before > 0.5
     assert after < 0.15
     assert g.poses[0] == pytest.approx(truth[0], abs=1e-6)  # the origin stays put
+
+
+@pytest.mark.parametrize("false_closures", [[(2, 22)], [(2, 22), (3, 23)]])
+def test_false_closures_are_switched_off_and_do_not_bend_the_graph(false_closures):
+    bent, truth = _square_graph(false_closures)
+    bent.optimize()  # the kernel alone
+    g, _ = _square_graph(false_closures)
+    g.optimize(outlier_chi2=MappingConfig().closure_outlier_chi2)
+    err_kernel = np.abs(bent.poses[:, :2] - truth[:, :2]).max()
+    err = np.abs(g.poses[:, :2] - truth[:, :2]).max()
+    false_edges = range(g.num_edges - len(false_closures), g.num_edges)
+    assert set(false_edges) <= set(g.dropped_edges)
+    assert err < 0.2
+    assert err < err_kernel
+
+
+@pytest.mark.skipif(not ACES.exists(), reason="real data not present")
+def test_closure_verifier_rejects_a_corridor_alias_on_real_data():
+    """ACES, scans 400-440: 2.8 m along a straight corridor (odometry is good over so short a
+    stretch). A submap of them; the scan from its middle, predicted 0.36 m / 6 deg off, is a
+    closure to the right place; scans taken 2-11 m further along the same corridor, predicted
+    at that place, fit it almost as well (90-96 % inliers) and must all be turned down."""
+    cfg = MappingConfig()
+    log = load_clf(ACES, max_scans=600)
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    anchor = tuple(log.odometry[400])
+    field = scan_field(
+        [
+            to_world(relative(anchor, tuple(log.odometry[i])), recs[i].points)
+            for i in range(400, 440)
+        ],
+        cfg,
+    )
+    here = relative(anchor, tuple(log.odometry[420]))
+    predicted = compose(here, (0.3, -0.2, 0.1))
+    own = match_closure(field, recs[420].points, predicted, cfg)
+    assert verify_closure(own, predicted, 30.0, cfg) == "accepted"
+    assert math.dist(own.refined[0].pose[:2], here[:2]) < 0.05
+    verdicts = {
+        i: verify_closure(
+            match_closure(field, recs[i].points, predicted, cfg), predicted, 30.0, cfg
+        )
+        for i in range(450, 590, 10)
+    }
+    assert all(v != "accepted" for v in verdicts.values()), verdicts
 
 
 def _write_lcm_log(path, grid, rng, steps=160):
@@ -136,24 +207,73 @@ def test_lcm_log_without_scans_is_a_user_error(tmp_path):
     log = lcm.EventLog(str(p), "w", overwrite=True)
     log.write_event(0, "other", b"123")
     log.close()
-    with pytest.raises(UserError, match="lidar_scan"):
+    with pytest.raises(MappingError, match="lidar_scan"):
         records_from_lcm_log(p, MappingConfig())
 
 
 @pytest.mark.skipif(not INTEL.exists(), reason="real data not present")
-def test_intel_slice_beats_odometry():
-    log = load_clf(INTEL, max_scans=600)
-    rel = load_relations(INTEL.with_name("intel.relations"))
+def _map_head(log_path, scans: int) -> tuple[dict, dict]:
+    """Relations metric of our trajectory and of the raw odometry over a log's first scans."""
+    log = load_clf(log_path, max_scans=scans)
+    rel = load_relations(log_path.with_name(log_path.name.split(".")[0] + ".relations"))
     cfg = MappingConfig()
     recs = records_from_ranges(
         log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
     )
     res = build_trajectory(recs, cfg)
-    ours = relations_error(res.times, res.poses, rel)
-    odo = relations_error(log.times, log.odometry, rel)
+    return relations_error(res.times, res.poses, rel), relations_error(log.times, log.odometry, rel)
+
+
+def test_intel_slice_beats_odometry():
+    ours, odo = _map_head(INTEL, 600)
     assert ours["relations_used"] == odo["relations_used"] > 30
     assert ours["trans_mean_m"] < 0.04
     assert ours["rot_mean_deg"] < odo["rot_mean_deg"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not ACES.exists(), reason="real data not present")
+def test_aces_segment_maps_within_a_bound():
+    """The first 1500 ACES scans (210 of its relations): out along the corridors and back."""
+    ours, odo = _map_head(ACES, 1500)
+    assert ours["relations_used"] == odo["relations_used"] > 200
+    assert ours["trans_mean_m"] < ACES_SEGMENT_BOUND_M, (ours, odo)
+    assert ours["trans_mean_m"] < odo["trans_mean_m"], (ours, odo)
+
+
+@pytest.fixture(scope="module")
+def mit_double_walls() -> tuple[float, float]:
+    """Doubled-wall share of the MIT CSAIL map from our trajectory and from raw odometry."""
+    log = load_clf(MIT)
+    cfg = MappingConfig()
+    recs = records_from_ranges(
+        log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
+    )
+    res = build_trajectory(recs, cfg)
+    return (
+        double_wall_share(render_map(recs, res.poses, cfg)),
+        double_wall_share(render_map(recs, log.odometry, cfg)),
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MIT.exists(), reason="real data not present")
+def test_mit_csail_map_has_far_fewer_double_walls_than_odometry(mit_double_walls):
+    ours, odometry = mit_double_walls
+    assert ours < 0.6 * odometry
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MIT.exists(), reason="real data not present")
+@pytest.mark.xfail(
+    strict=True,
+    reason="known failure: the MIT CSAIL map has 12.2 % doubled walls (raw odometry 21.8 %, "
+    "ACES 1.7 %); a corridor wall seen twice ~0.3 m apart on its diagonal corridor",
+)
+def test_mit_csail_map_has_no_double_walls(mit_double_walls):
+    """MIT CSAIL has no relations: its map must be consistent, no wall seen twice."""
+    ours, _ = mit_double_walls
+    assert ours < DOUBLE_WALL_BOUND
 
 
 @pytest.mark.parametrize(
