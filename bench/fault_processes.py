@@ -26,6 +26,7 @@ import numpy as np
 
 from bench.fault_lockstep import STILL, Fault, log_integrity
 from control.gamepad import from_gamepad
+from core.mission_log import MissionLog
 from core.occupancy_map import OccupancyGrid
 from core.scenario import Scenario
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
@@ -228,7 +229,47 @@ def _judge(fault: Fault, ear: Listener, fault_s, scenario: Scenario, run_dir) ->
             outcome=m.get("outcome"),
             outcome_reason=m.get("outcome_reason"),
             faults_recorded=[f"{e['process']}: {e['kind']}" for e in m.get("faults", [])],
+            faults_detail=m.get("faults", []),
             collisions=m.get("robot_collisions", 0) + m.get("person_collisions", 0),
         )
     row.update(log_integrity(run_dir / "run.lcmlog"))
+    if fault.kind == "kill" and fault_s is not None and latency is not None:
+        row["stop_stages_s"] = stop_stages(run_dir, fault_s, after, row.get("faults_detail", []))
     return row
+
+
+def stop_stages(run_dir: Path, fault_s: float, after: np.ndarray, events: list[dict]) -> dict:
+    """Where the stop latency of a kill goes, each stage from the kill [s]: the launcher sees
+    the exit (its fault record), its e-stop is logged, control's first zero `interface` after
+    it is logged (lcm-logger's receive stamps), the true speed falls below STILL (the ground
+    truth sample, and the crossing interpolated between the two samples around it: the
+    decay is convex there, so the chord crosses later than the curve, never earlier)."""
+    out: dict = {}
+    crashed = [e for e in events if e["kind"] == "crashed"]
+    if crashed:
+        out["exit_seen"] = round(crashed[0]["wall_utime"] * 1e-6 - fault_s, 4)
+    log = MissionLog.load(run_dir / "run.lcmlog", channels=["estop", "interface"])
+    estops = [
+        t * 1e-6
+        for t, m in zip(log.log_utimes.get("estop", []), log.messages.get("estop", []), strict=True)
+        if m.engage and t * 1e-6 >= fault_s
+    ]
+    if estops:
+        out["estop_logged"] = round(estops[0] - fault_s, 4)
+        zeros = [
+            t * 1e-6
+            for t, m in zip(log.log_utimes["interface"], log.messages["interface"], strict=True)
+            if t * 1e-6 >= estops[0] and not any(from_gamepad(m))
+        ]
+        if zeros:
+            out["zero_command_logged"] = round(zeros[0] - fault_s, 4)
+    below = np.nonzero(after[:, 1] < STILL)[0]
+    if below.size:
+        k = int(below[0])
+        out["still_sample"] = round(float(after[k, 0]) - fault_s, 4)
+        if k > 0:
+            (t0, v0), (t1, v1) = after[k - 1, :2], after[k, :2]
+            out["still_interpolated"] = round(
+                t0 + (v0 - STILL) / (v0 - v1) * (t1 - t0) - fault_s, 4
+            )
+    return out

@@ -29,6 +29,7 @@ from control.safety import (
     clamp_to_limits,
 )
 from control.timing import RollingWindow
+from core.input_bounds import hybrid_state_check, state_estimator_check
 from core.model import ModelParams, U
 from core.node import Node, NodeState
 from core.scenario import Scenario
@@ -80,8 +81,9 @@ class ControlNode(Node):
         self.commands_clipped = 0
         # Plans are checked for NaN here, so that they count as rejected plans.
         self.subscribe("local_plan", self.on_plan, allow_nonfinite=True)
-        self.subscribe("hybrid_state", self.on_hybrid_state)
-        self.subscribe("state_estimator", self.on_robot_state)
+        # Out-of-range states are dropped and counted at receipt (core.input_bounds).
+        self.subscribe("hybrid_state", self.on_hybrid_state, check=hybrid_state_check(params))
+        self.subscribe("state_estimator", self.on_robot_state, check=state_estimator_check)
         self.subscribe("estop", self.on_estop)
         self.every(cfg.rate_hz, self.tick, name="tick")
 

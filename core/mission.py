@@ -125,8 +125,7 @@ class MissionNode(Node):
         self._waiting_for.discard(msg.name)
         old = self.peer_status.get(msg.name)
         self.peer_status[msg.name] = msg
-        bad = msg.decode_errors + msg.nonfinite_drops
-        self._new_bad[msg.name] = bad - (old.decode_errors + old.nonfinite_drops if old else 0)
+        self._new_bad[msg.name] = _bad_messages(msg) - (_bad_messages(old) if old else 0)
         if msg.name == "planning":
             self._planning_events(msg.detail)
 
@@ -251,6 +250,11 @@ class MissionNode(Node):
         )
         problems = self.peer_problems()
         return line + ("  | " + "; ".join(problems) if problems else "")
+
+
+def _bad_messages(msg: process_status_lcmt) -> int:
+    """Messages a peer dropped: undecodable, non-finite or out of range."""
+    return msg.decode_errors + msg.nonfinite_drops + msg.out_of_range_drops
 
 
 def _why(msg: process_status_lcmt) -> str:

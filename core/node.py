@@ -59,6 +59,7 @@ class Subscription:
     handler: Callable[[Any], None]
     msg_type: type
     allow_nonfinite: bool = False
+    check: Callable[[Any], str | None] | None = None  # why a decoded message is out of range
 
 
 @dataclass
@@ -99,6 +100,7 @@ class Node:
         self.health: dict[str, ChannelHealth] = {}
         self.decode_errors = 0
         self.nonfinite_drops = 0
+        self.out_of_range_drops = 0
         self.handler_errors = 0
         self.last_error = ""
         self._bus: Bus | None = None
@@ -107,10 +109,18 @@ class Node:
 
     # --- declaration -------------------------------------------------------------------
     def subscribe(
-        self, channel: str, handler: Callable[[Any], None], *, allow_nonfinite: bool = False
+        self,
+        channel: str,
+        handler: Callable[[Any], None],
+        *,
+        allow_nonfinite: bool = False,
+        check: Callable[[Any], str | None] | None = None,
     ) -> None:
+        """`check(msg)` says why a decoded, finite message is out of range (None: in range);
+        such a message is dropped and counted like a malformed one (core.input_bounds)."""
         svc = service(channel)
-        self.subscriptions.append(Subscription(channel, handler, svc.msg_type, allow_nonfinite))
+        sub = Subscription(channel, handler, svc.msg_type, allow_nonfinite, check)
+        self.subscriptions.append(sub)
         self.health[channel] = ChannelHealth(svc)
 
     def every(
@@ -162,6 +172,11 @@ class Node:
             if not sub.allow_nonfinite and has_nonfinite(msg):
                 self.nonfinite_drops += 1
                 self.last_error = f"non-finite field on {channel}"
+                continue
+            problem = sub.check(msg) if sub.check is not None else None
+            if problem is not None:
+                self.out_of_range_drops += 1
+                self.last_error = f"out of range on {channel}: {problem}"
                 continue
             self.health[channel].on_message(self.now_utime(), bool(getattr(msg, "valid", True)))
             self.guarded(sub.handler, msg, what=f"handler {channel}")
@@ -221,6 +236,7 @@ class Node:
         msg.last_error = self.last_error[:500]
         msg.decode_errors = self.decode_errors
         msg.nonfinite_drops = self.nonfinite_drops
+        msg.out_of_range_drops = self.out_of_range_drops
         msg.handler_errors = self.handler_errors
         msg.detail = json.dumps(self.status_detail(), default=float)
         self.publish(status_channel(self.name), msg)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from core.input_bounds import leash_tension_check, state_estimator_check
 from core.model import TAUT, ModelParams
 from core.node import Node, NodeState
 from core.occupancy_map import OccupancyGrid
@@ -51,6 +52,9 @@ from perception.person_tracking import (
 )
 
 MAX_AGE_S = 1e6  # ages are published finite (a NaN/inf field would be dropped by receivers)
+#: A robot that moved this far (by odometry) between two scans sees a different scan: the beams
+#: along its motion change by about as much, many times a lidar's range resolution [m, rad].
+FROZEN_SCAN_MOTION = 0.01
 
 
 def _finite(v: float, default: float = 0.0) -> float:
@@ -88,6 +92,7 @@ class PerceptionNode(Node):
         self.counts = {
             "scans": 0,
             "bad_scans": 0,
+            "stale_scans": 0,
             "frames": 0,
             "bad_frames": 0,
             "frames_without_pose": 0,
@@ -96,11 +101,14 @@ class PerceptionNode(Node):
             "taut_updates": 0,
         }
         self.last_frame_problem = ""
+        self.odom = (0.0, 0.0, 0.0)  # the newest state estimate's (x, y, yaw)
+        self._last_scan: tuple[int, np.ndarray, tuple[float, float, float]] | None = None
+        self.lidar_fault = ""  # why the newest scan was not used ("" when it was)
         self.visible = False  # the guided person was associated in the latest frame
-        self.subscribe("state_estimator", self.on_state_estimator)
+        self.subscribe("state_estimator", self.on_state_estimator, check=state_estimator_check)
         self.subscribe("lidar_scan", self.on_scan, allow_nonfinite=True)
         self.subscribe("depth_image", self.on_depth)
-        self.subscribe("leash_tension", self.on_tension)
+        self.subscribe("leash_tension", self.on_tension, check=leash_tension_check)
         self.subscribe("gimbal_state", self.on_gimbal_state)
         rates = config.rates
         self.every(rates.hybrid_state, self.publish_hybrid, name="hybrid_state")
@@ -124,7 +132,8 @@ class PerceptionNode(Node):
 
     # --- inputs ----------------------------------------------------------------------------
     def on_state_estimator(self, msg: state_estimator_lcmt) -> None:
-        self.localizer.on_odometry(self.now_utime(), msg.p[0], msg.p[1], msg.rpy[2])
+        self.odom = (msg.p[0], msg.p[1], msg.rpy[2])
+        self.localizer.on_odometry(self.now_utime(), *self.odom)
 
     def on_scan(self, msg: lidar_scan_lcmt) -> None:
         self.counts["scans"] += 1
@@ -134,6 +143,12 @@ class PerceptionNode(Node):
             self.last_error = "lidar_scan: flagged invalid or non-finite header"
             return
         ranges = np.asarray(msg.ranges, dtype=float)
+        self.lidar_fault = self._stale_scan(msg.utime, ranges)
+        if self.lidar_fault:  # never matched: the pose coasts on odometry and ages out
+            self.counts["stale_scans"] += 1
+            self.counts["bad_scans"] += 1
+            self.last_error = f"lidar_scan: {self.lidar_fault}"
+            return
         if ranges.size == 0 or not np.isfinite(ranges).all():
             # Still given to the localizer: NaN beams count as no return, and an empty scan
             # is a miss that lowers its status (lost after a few), not silence.
@@ -141,6 +156,25 @@ class PerceptionNode(Node):
         result = self.localizer.on_scan(msg.utime, ranges, *header)
         self.fix = result
         self.publish("robot_pose", self._pose_msg(result))
+
+    def _stale_scan(self, utime: int, ranges: np.ndarray) -> str:
+        """Why a scan is a stuck lidar's, "" if it is fresh: its stamp does not advance, or it
+        is identical, beam for beam, to the last one although the robot moved (a live lidar's
+        ranges carry noise and follow the motion; a stuck driver resends its last scan). Scans
+        without a single return are the localizer's to judge (misses, then lost)."""
+        last = self._last_scan
+        if last is not None and utime <= last[0]:
+            return "frozen: scan stamp not advancing"
+        self._last_scan = (utime, ranges, self.odom)
+        if last is None or last[1].shape != ranges.shape or not np.array_equal(last[1], ranges):
+            return ""
+        if not np.any(ranges > 0.0):
+            return ""  # no return at all: a miss for the localizer, however often it repeats
+        (x0, y0, yaw0), (x1, y1, yaw1) = last[2], self.odom
+        moved = max(math.hypot(x1 - x0, y1 - y0), abs(math.remainder(yaw1 - yaw0, 2 * math.pi)))
+        if moved < FROZEN_SCAN_MOTION:
+            return ""  # a still robot in a noiseless world may well see the same scan again
+        return f"frozen: scan identical to the last one after {moved:.2f} m (or rad) of motion"
 
     def on_tension(self, msg: leash_tension_lcmt) -> None:
         if not msg.valid:
@@ -282,7 +316,7 @@ class PerceptionNode(Node):
         est = self.last_hybrid
         if est is None:
             return NodeState.STARTING
-        return NodeState.RUNNING if est.valid else NodeState.DEGRADED
+        return NodeState.RUNNING if est.valid and not self.lidar_fault else NodeState.DEGRADED
 
     def status_detail(self) -> dict:
         now = self.now_utime()
@@ -295,6 +329,7 @@ class PerceptionNode(Node):
                 "quality": round(pose.quality, 3),
                 "reason": pose.reason,
                 "bad_scans": self.localizer.bad_scans,
+                "lidar_fault": self.lidar_fault,
             },
             "track_state": TRACK_STATE_NAMES[track],
             "tracker": {

@@ -25,25 +25,47 @@ def _spawn(role: str, url: str, duration: float, *extra: str) -> subprocess.Pope
     )
 
 
+def _wait_ready(lc: lcm.LCM, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
+    """Until `proc` (an echoer) sends its first heartbeat: it is subscribed and running. Its
+    imports take seconds on a loaded machine; what is tested starts once it is up."""
+    heard: list[bytes] = []
+    sub = lc.subscribe("status_planning", lambda c, d: heard.append(d))
+    end = time.monotonic() + timeout_s
+    while not heard and proc.poll() is None and time.monotonic() < end:
+        lc.handle_timeout(50)
+    lc.unsubscribe(sub)
+    assert heard, "the echo process never started"
+
+
+def _drain_and_stop(lc: lcm.LCM, proc: subprocess.Popen) -> None:
+    """Hear what is still under way, then stop `proc` as a launcher does (SIGTERM)."""
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        lc.handle_timeout(50)
+    proc.terminate()
+    assert proc.wait(30) == 0
+    while lc.handle_timeout(100) > 0:
+        pass
+
+
 def test_two_processes_exchange_messages_over_lcm(test_lcm_url):
     lc = lcm.LCM(test_lcm_url)
     echoes: list[int] = []
     statuses: list[process_status_lcmt] = []
     lc.subscribe("global_path", lambda c, d: echoes.append(global_path_lcmt.decode(d).goal_id))
     lc.subscribe("status_planning", lambda c, d: statuses.append(process_status_lcmt.decode(d)))
-    echo = _spawn("echo", test_lcm_url, 4.0)
-    time.sleep(1.0)  # let the echoer subscribe before the first ping
+    echo = _spawn("echo", test_lcm_url, 120.0)
+    _wait_ready(lc, echo)
     ping = _spawn("ping", test_lcm_url, 2.0)
     garbage_sent = False
-    deadline = time.monotonic() + 8.0
-    while time.monotonic() < deadline and (echo.poll() is None or ping.poll() is None):
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and ping.poll() is None:
         lc.handle_timeout(50)
         if echoes and not garbage_sent:
             lc.publish("guide_goal", b"\x00garbage that is no guide_goal_lcmt")
             garbage_sent = True
-    assert ping.wait(5) == 0 and echo.wait(5) == 0
-    while lc.handle_timeout(50) > 0:
-        pass
+    assert ping.wait(5) == 0
+    _drain_and_stop(lc, echo)
     # 20 Hz for 2 s: about 40 goals, each answered, in order, by the other process
     assert len(echoes) >= 30
     assert echoes == sorted(echoes) and len(set(echoes)) == len(echoes)
@@ -57,22 +79,24 @@ def test_a_replayed_process_follows_the_clock_of_the_log(test_lcm_url):
     lc = lcm.LCM(test_lcm_url)
     stamps: list[int] = []
     lc.subscribe("global_path", lambda c, d: stamps.append(global_path_lcmt.decode(d).utime))
-    echo = _spawn("echo", test_lcm_url, 3.0, "follow")
-    time.sleep(1.0)
+    echo = _spawn("echo", test_lcm_url, 120.0, "follow")
+    _wait_ready(lc, echo)
     lc.publish("guide_goal", b"garbage before any time stamp")  # cannot set the clock: dropped
     log_t0 = 1_000_000_000  # an old log: 1000 s after the epoch
+    sent: list[float] = []  # when each goal went out [s, monotonic]
     for k in range(10):
         goal = guide_goal_lcmt()
         goal.utime = log_t0 + k * 100_000
+        sent.append(time.monotonic())
         lc.publish("guide_goal", goal.encode())
         time.sleep(0.1)  # the goals go out at the pace their stamps say
-    assert echo.wait(5) == 0
-    while lc.handle_timeout(50) > 0:
-        pass
+    _drain_and_stop(lc, echo)
     assert len(stamps) == 10
-    # the k-th echo left about k * 0.1 s after the first: within 0.3 s of the log's own time
+    # The k-th echo is stamped in the log's time, offset by how late the k-th goal really left
+    # (a loaded machine oversleeps) and within 0.3 s of that
     for k, t in enumerate(stamps):
-        assert abs(t - (log_t0 + k * 100_000)) < 300_000
+        late_us = (sent[k] - sent[0] - k * 0.1) * 1e6
+        assert abs(t - (log_t0 + k * 100_000 + late_us)) < 300_000
 
 
 def _run_lockstep(seed: int) -> list[tuple[int, str, bytes]]:

@@ -153,16 +153,42 @@ def test_a_second_stack_on_a_url_in_use_is_refused():
     assert claim_bus(url, claim_s=0.5)["pid"]  # free again
 
 
+#: A launcher that won its claim goes on announcing it, as the launcher's heartbeat does (1 Hz).
+_CLAIMANT = """
+import sys, time, lcm
+from apps.bus_claim import _claim_message, claim_bus
+mine = claim_bus({url!r}, claim_s=1.5)
+print("claimed", flush=True)
+lc = lcm.LCM({url!r})
+while True:
+    lc.publish("status_launcher", _claim_message(mine).encode())
+    time.sleep(1.0)
+"""
+
+
 def test_of_two_launchers_claiming_one_url_at_once_exactly_one_starts():
+    """Started together; however far apart a loaded machine lets them begin to listen, one
+    starts and the other is refused (the winner stays on the bus, as a launcher does)."""
     url = private_lcm_url(6)
-    code = f"from apps.bus_claim import claim_bus; claim_bus({url!r}, claim_s=1.5)"
+    argv = [sys.executable, "-c", _CLAIMANT.format(url=url)]
     claims = [
-        subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for _ in range(2)
     ]
-    outcomes = sorted((p.wait(30), p.stderr.read()) for p in claims)
-    assert [c for c, _ in outcomes] == [0, 1]
-    assert "BusInUse" in outcomes[1][1] and "from pid" in outcomes[1][1]
+    try:
+        end = time.monotonic() + 60.0
+        while all(p.poll() is None for p in claims) and time.monotonic() < end:
+            time.sleep(0.05)
+        refused = [p for p in claims if p.poll() is not None]
+        assert len(refused) == 1 and refused[0].returncode == 1
+        said = refused[0].stderr.read()
+        assert "BusInUse" in said and "from pid" in said
+        winner = next(p for p in claims if p is not refused[0])
+        assert winner.stdout.readline().strip() == "claimed"
+    finally:
+        for p in claims:
+            p.kill()
+            p.wait()
 
 
 def test_run_folders_started_in_the_same_second_never_collide(tmp_path):
