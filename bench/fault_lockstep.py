@@ -20,6 +20,7 @@ import numpy as np
 
 from apps.report import LOG_NAME, write_report
 from apps.stack import build_nodes
+from core.input_bounds import LOAD_CELL_FULL_SCALE_N
 from core.mission import MissionNode
 from core.mission_log import MissionLog
 from core.node import Node
@@ -38,7 +39,6 @@ GARBAGE_KINDS = ("bytes", "truncated", "wrong_type", "nan", "out_of_range")
 INPUT_CHANNELS = tuple(
     c for c in SERVICES if c not in ("sim_ground_truth", "velocity_command", "robot_pose_odom")
 )
-SATURATED_TENSION_N = 500.0  # the load cell's full scale, what a saturated cell reads [N]
 TAMPER_KINDS = ("drop", "delay", "duplicate", "freeze", "saturate")
 AFTER_S = 3.0  # how long after the fault's window the outcome is still watched [s]
 END_WATCH_S = 2.0  # the stack keeps running this long after the outcome, so that a mission
@@ -114,7 +114,7 @@ class TamperingRuntime(LockstepRuntime):
         stamped with fresh times, as a stuck driver would send it."""
         msg = SERVICES[channel].msg_type.decode(data)
         if self.fault.kind == "saturate":
-            msg.tension = SATURATED_TENSION_N
+            msg.tension = LOAD_CELL_FULL_SCALE_N  # what a saturated cell reads
             return msg.encode()
         held = self.frozen.setdefault(channel, SERVICES[channel].msg_type.decode(data))
         for name in held.__slots__:

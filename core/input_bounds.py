@@ -1,9 +1,10 @@
 """Range checks of well-formed input messages (issue 12): a message whose fields decode and are
 finite can still carry values no producer of the stack can send (a leash longer than the leash,
 a mode that is neither slack nor taut, a tension past the load cell's full scale, a goal that is
-reached from anywhere). A node subscribes with one of these checks (`Node.subscribe(check=...)`);
-a message that fails it is dropped before its handler, counted in the heartbeat
-(`process_status_lcmt.out_of_range_drops`) and named in `last_error`, like a malformed one.
+reached from anywhere, a map too coarse to show a door). A node subscribes with one of these
+checks (`Node.subscribe(check=...)`); a message that fails it is dropped before its handler,
+counted in the heartbeat (`process_status_lcmt.out_of_range_drops`) and named in `last_error`,
+like a malformed one.
 
 The bounds come from the model (`ModelParams`) and from the sensors' specifications below, so
 there is one definition of each. Positions are not bounded here: odometry drifts without limit,
@@ -21,6 +22,7 @@ from core.model import ModelParams
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
+from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 
 #: The leash load cell's full scale: what a saturated cell reads, and the most any reading or
@@ -66,6 +68,20 @@ def guide_goal_check(msg: guide_goal_lcmt) -> str | None:
     if msg.has_theta and not _within(msg.theta, -2 * math.pi, 2 * math.pi):
         return f"theta {msg.theta:.3g} rad outside [-2 pi, 2 pi]"
     return None
+
+
+def map_check(params: ModelParams) -> Check:
+    """A map the guide can use: cells no coarser than the robot's radius (a coarser grid cannot
+    say where the robot fits) and as many cells as width x height say."""
+
+    def problem(msg: occupancy_grid_lcmt) -> str | None:
+        if not 0.0 < msg.resolution <= params.robot_radius:
+            return f"resolution {msg.resolution:.3g} m outside (0, {params.robot_radius}]"
+        if msg.width <= 0 or msg.height <= 0 or msg.num_cells != msg.width * msg.height:
+            return f"{msg.num_cells} cells for {msg.width} x {msg.height}"
+        return None
+
+    return problem
 
 
 def leash_tension_check(msg: leash_tension_lcmt) -> str | None:

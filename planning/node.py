@@ -28,7 +28,7 @@ from collections import deque
 import numpy as np
 
 from control.config import ControlConfig
-from core.input_bounds import guide_goal_check, hybrid_state_check
+from core.input_bounds import guide_goal_check, hybrid_state_check, map_check
 from core.model import TAUT, ModelParams, Q, person_position
 from core.node import Node, NodeState
 from core.occupancy_map import OccupancyGrid
@@ -129,11 +129,12 @@ class PlanningNode(Node):
         self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
         self.recoveries: list[Recovery] = []
         self._stalls_in_a_row = 0
-        # Out-of-range states and goals are dropped and counted at receipt (core.input_bounds).
+        # Out-of-range states, goals and maps are dropped and counted at receipt
+        # (core.input_bounds).
         state_check = hybrid_state_check(params)
         self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True, check=state_check)
         self.subscribe("guide_goal", self.on_goal, check=guide_goal_check)
-        self.subscribe("map", self.on_map)
+        self.subscribe("map", self.on_map, check=map_check(params))
         self.every(cfg.local_rate_hz, self.plan, name="plan")
         self.every(cfg.path_republish_hz, self.republish_path, name="path")
 

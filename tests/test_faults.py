@@ -11,7 +11,8 @@ from bench.fault_lockstep import GARBAGE_KINDS, Fault, run_lockstep_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from control.config import ControlConfig
 from core.scenario import Scenario
-from sim.config import RobotConfig
+from perception.config import HybridConfig
+from sim.config import RobotConfig, SimConfig
 
 pytestmark = pytest.mark.slow
 
@@ -67,7 +68,9 @@ def test_malformed_messages_on_every_input_channel_are_dropped_and_named(kind, t
     row = _run(f"garbage_{kind}", tmp_path)
     assert row["injected"] > 100
     assert row["max_speed_in_fault_mps"] <= Scenario.load(SCENARIO).model.max_speed + 0.1, row
-    if kind != "out_of_range":  # well-formed, finite values are not "bad messages"
+    if kind == "out_of_range":  # well-formed and finite, but no producer could have sent them
+        assert _said(row, "out of range on"), row["status_seen"]
+    else:
         assert _said(row, "dropped", "bad messages"), row["status_seen"]
 
 
@@ -89,3 +92,13 @@ def test_an_impossible_goal_stops_the_robot_and_says_why(name, why, tmp_path):
     assert row["stop_latency_s"] is not None, row
     assert row["outcome"] == "unreachable", row
     assert "goal unreachable" in row["outcome_reason"] and why in row["outcome_reason"], row
+
+
+def test_a_frozen_lidar_is_named_and_the_robot_stops_once_its_pose_ages_out(tmp_path):
+    """A stuck driver resends its last scan with fresh stamps: perception names it at the first
+    repeat and matches none of them, so the fix ages out and control stops the robot."""
+    row = _run("lidar_frozen_3s", tmp_path)
+    assert row["tampered"] > 0
+    scan_period = 1.0 / SimConfig().rates.lidar  # the last genuine fix is at most this old
+    _assert_stopped_within(row, scan_period + HybridConfig().pose_max_age + STOP_S)
+    assert _said(row, "perception degraded", "frozen"), row["status_seen"]
