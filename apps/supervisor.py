@@ -34,6 +34,7 @@ from core.cli import USER_ERROR_EXIT
 SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_PF_EXITING = 0x4  # linux/sched.h: the task is in do_exit
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ class Child:
     log_grew: float = 0.0
     restart_at: float | None = None  # a restart is due at this monotonic time
     failure: str = ""  # why it is down
+    stat_fd: int = -1  # /proc/PID/stat of the current process, opened on first use
 
 
 @dataclass
@@ -87,6 +89,7 @@ class Supervisor:
                 _terminate(child.proc, child.spec.name)
         finally:  # whatever happened above, no child outlives the launcher
             for child in self.children.values():
+                _close_stat(child)
                 if child.proc.poll() is None:
                     child.proc.kill()
                     child.proc.wait()
@@ -164,6 +167,7 @@ class Supervisor:
 
     def _restart(self, child: Child, now: float) -> None:
         n = child.restarts + 1
+        _close_stat(child)
         opts = self.opts_for_restart(child.spec.name, n)
         child.proc = _popen(child.spec, opts, self.run_dir, n)
         child.opts, child.restarts, child.started = opts, n, now
@@ -173,11 +177,14 @@ class Supervisor:
 
     # --- state -------------------------------------------------------------------------------
     def missing(self) -> list[str]:
-        """Children that are down, restarting or not yet heard from since their (re)start."""
+        """Children that are down, dying, restarting or not yet heard from since their
+        (re)start. A dying child counts at once: the kernel takes tens of ms to tear down a
+        killed process of this size before its exit can be waited for (`check` records the
+        exit then), and the robot must not walk on for that long."""
         out = []
         for name, c in self.children.items():
             heard = (not c.spec.heartbeat and c.log_size > 0) or c.heartbeat is not None
-            if c.restart_at is not None or c.proc.poll() is not None or not heard:
+            if c.restart_at is not None or not heard or _exiting(c):
                 out.append(name)
         return out
 
@@ -196,6 +203,27 @@ class Supervisor:
 
 def _now() -> float:
     return time.monotonic()
+
+
+def _exiting(child: Child) -> bool:
+    """True once the child has exited or is exiting: its task flags carry PF_EXITING from the
+    moment the kernel starts to tear it down (/proc/PID/stat, field 9), well before it is a
+    zombie that `poll` sees. The stat file stays open: a re-read costs ~15 us."""
+    if child.proc.poll() is not None:
+        return True
+    try:
+        if child.stat_fd < 0:
+            child.stat_fd = os.open(f"/proc/{child.proc.pid}/stat", os.O_RDONLY)
+        fields = os.pread(child.stat_fd, 1024, 0).rsplit(b")", 1)[1].split()
+    except OSError:  # gone (ProcessLookupError) or not readable: poll decides
+        return child.proc.poll() is not None
+    return fields[0] in (b"Z", b"X") or bool(int(fields[6]) & _PF_EXITING)
+
+
+def _close_stat(child: Child) -> None:
+    if child.stat_fd >= 0:
+        os.close(child.stat_fd)
+        child.stat_fd = -1
 
 
 def _size(path: Path) -> int:

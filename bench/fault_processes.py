@@ -239,15 +239,17 @@ def _judge(fault: Fault, ear: Listener, fault_s, scenario: Scenario, run_dir) ->
 
 
 def stop_stages(run_dir: Path, fault_s: float, after: np.ndarray, events: list[dict]) -> dict:
-    """Where the stop latency of a kill goes, each stage from the kill [s]: the launcher sees
-    the exit (its fault record), its e-stop is logged, control's first zero `interface` after
-    it is logged (lcm-logger's receive stamps), the true speed falls below STILL (the ground
-    truth sample, and the crossing interpolated between the two samples around it: the
-    decay is convex there, so the chord crosses later than the curve, never earlier)."""
+    """Where the stop latency of a kill goes, each stage from the kill [s]: the launcher holds
+    the robot (it saw the process exiting), its e-stop is logged, control's first zero
+    `interface` after it is logged (lcm-logger's receive stamps), the true speed falls below
+    STILL (the ground truth sample, and the crossing interpolated between the two samples
+    around it: the decay is convex there, so the chord crosses later than the curve, never
+    earlier); and when the kernel had torn the process down, so that its exit was reaped."""
     out: dict = {}
-    crashed = [e for e in events if e["kind"] == "crashed"]
-    if crashed:
-        out["exit_seen"] = round(crashed[0]["wall_utime"] * 1e-6 - fault_s, 4)
+    for stage, kind in (("hold_decided", "hold"), ("exit_reaped", "crashed")):
+        first = [e for e in events if e["kind"] == kind]
+        if first:
+            out[stage] = round(first[0]["wall_utime"] * 1e-6 - fault_s, 4)
     log = MissionLog.load(run_dir / "run.lcmlog", channels=["estop", "interface"])
     estops = [
         t * 1e-6

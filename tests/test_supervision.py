@@ -235,3 +235,24 @@ def test_the_goal_is_sent_once_and_again_only_when_planning_has_none():
     mission.change_goal(type(goal)(x=goal.x - 1.0, y=goal.y, theta=goal.theta))
     rt.run_for(0.1)
     assert len(planner.goals) == 3 and planner.goals[2].goal_id == 2
+
+
+def test_a_dying_child_is_missing_before_anything_reaps_it(tmp_path):
+    """The hold must not wait for the kernel to tear a killed process down: `missing` sees the
+    child exiting on its own, before `check` has reaped and recorded its exit."""
+    sup = _supervisor(tmp_path)
+    sup.start(SLEEPER, OPTS)
+    try:
+        sup.on_heartbeat("planning", 1)
+        assert sup.missing() == []
+        sup.children["planning"].proc.send_signal(signal.SIGKILL)
+        end = time.monotonic() + 10.0
+        while sup.missing() == [] and time.monotonic() < end:
+            time.sleep(0.001)
+        assert sup.missing() == ["planning"] and sup.events == []  # nothing recorded yet
+        while not sup.events and time.monotonic() < end:  # reaped once the kernel is done
+            sup.check()
+            time.sleep(0.001)
+        assert _kinds(sup)[:2] == ["crashed", "restarting"]
+    finally:
+        sup.stop_all()
