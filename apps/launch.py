@@ -35,7 +35,7 @@ from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
 from apps.report import LOG_NAME, RUNS_DIR, new_run_dir, summary_lines, write_report
 from apps.run_lockstep import write_run_info
 from apps.stack import validate_sections
-from apps.supervisor import Supervisor
+from apps.supervisor import Supervisor, raise_stack_priority
 from apps.view import keep_view_open, start_view_process, stop_view_process
 from core.cli import UserError, parser, run_main
 from core.config import load_yaml
@@ -252,6 +252,7 @@ def main(argv: Sequence[str] | None) -> int:
             return dataclasses.replace(opts, scenario=prior)
         return opts
 
+    raise_stack_priority()  # the children inherit it
     supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event)
     view = None  # (process, page URL): not a child of the stack, which never waits for it
     try:

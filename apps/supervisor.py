@@ -33,6 +33,10 @@ from core.cli import USER_ERROR_EXIT
 #: between calls) would otherwise compete for the few cores with the other processes.
 SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
+#: The stack's niceness: on the robot's computer the guide comes before any other work, so a
+#: busy background job cannot starve the MPC's deadlines or delay the hold (control also asks
+#: for SCHED_FIFO). Needs the privilege (root or CAP_SYS_NICE); without it nothing changes.
+STACK_NICE = -10
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _PF_EXITING = 0x4  # linux/sched.h: the task is in do_exit
 
@@ -242,6 +246,15 @@ def _terminate(proc: subprocess.Popen, name: str) -> None:
             print(f"\n{name} ignored SIGTERM; killing it", flush=True)
             proc.kill()
             proc.wait()
+
+
+def raise_stack_priority() -> int:
+    """Give this launcher, and so every child it starts, STACK_NICE if it may; returns the
+    niceness it runs at."""
+    with contextlib.suppress(OSError):  # PermissionError included
+        if os.getpriority(os.PRIO_PROCESS, 0) > STACK_NICE:
+            os.setpriority(os.PRIO_PROCESS, 0, STACK_NICE)
+    return os.getpriority(os.PRIO_PROCESS, 0)
 
 
 def _pre_exec(priority: int) -> Callable[[], None]:

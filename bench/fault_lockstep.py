@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
+import json
 import math
+import os
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -68,14 +71,18 @@ class TamperingRuntime(LockstepRuntime):
 
     def __init__(self, nodes, fault: Fault, mission: MissionNode, seed: int, **kw) -> None:
         super().__init__(nodes, **kw)
-        self.fault = fault
         self.mission = mission
-        self.rng = np.random.default_rng([seed, _stable_hash(fault.name)])
+        self.arm(fault, seed)
         self.last: dict[str, bytes] = {}  # the newest genuine message of each channel
         self.frozen: dict[str, object] = {}
         self.tampered = 0
         self._delayed: list[tuple[int, int, str, bytes]] = []
         self._seq = 0
+
+    def arm(self, fault: Fault, seed: int) -> None:
+        """The fault to inject from its `at_s` on (and its random choices' stream)."""
+        self.fault = fault
+        self.rng = np.random.default_rng([seed, _stable_hash(fault.name)])
 
     def mission_time_s(self) -> float:
         start = self.mission.start_utime
@@ -229,71 +236,125 @@ def _occlude(sim: SimNode, hidden: bool) -> None:
     camera.render = without_person  # type: ignore[method-assign]
 
 
+#: Armed until a fault is: tampers with nothing (no window ever opens).
+_NO_FAULT = Fault("none", "none", at_s=math.inf)
+
+
+class LockstepFaultRun:
+    """One guided mission that a fault is armed on. Nothing is tampered with before the
+    fault's `at_s`, so the mission up to then is the same for every fault of a scenario and
+    seed: `run_to(at_s)` once, then `forked_row` continues a copy per fault (os.fork), each as
+    if it had run alone (the lockstep runtime is deterministic)."""
+
+    def __init__(self, scenario: Scenario, seed: int) -> None:
+        self.scenario, self.seed = scenario, seed
+        self.nodes = build_nodes(scenario, seed)
+        self.mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+        ref: list[TamperingRuntime] = []
+        self.injector = Injector(ref)
+        self.rt = TamperingRuntime(
+            [*self.nodes, self.mission, self.injector], _NO_FAULT, self.mission, seed, record=True
+        )
+        ref.append(self.rt)
+        self.grid = OccupancyGrid.load(scenario.map_path)
+        self.sim = next(n for n in self.nodes if isinstance(n, SimNode))
+        self.truth: list[tuple[float, float, float, float]] = []  # mission t, speed, person x, y
+        self.rt.listen("sim_ground_truth", self._on_truth)
+
+    def _on_truth(self, _: str, data: bytes) -> None:
+        gt = sim_ground_truth_lcmt.decode(data)
+        self.truth.append((self.rt.mission_time_s(), math.hypot(gt.robot_vx, gt.robot_vy),
+                           gt.person_x, gt.person_y))  # fmt: skip
+
+    def _done(self) -> bool:
+        return self.mission.outcome is not None
+
+    def run_to(self, t_s: float) -> None:
+        """Run the mission (no fault armed) until mission time `t_s`, or its end."""
+        while not self._done() and self.rt.mission_time_s() < t_s - 1e-9:
+            self.rt.run_for(0.1, stop=self._done)
+
+    def finish(self, fault: Fault, run_dir: Path, until_s: float | None = None) -> dict:
+        """Arm `fault`, run the mission to its end (or to mission time `until_s`), write the
+        log and metrics in `run_dir`; the table's row."""
+        rt, mission, scenario = self.rt, self.mission, self.scenario
+        if fault.timeout_s is not None:
+            mission.scenario = dataclasses.replace(scenario, timeout_s=fault.timeout_s)
+        rt.arm(fault, self.seed)
+        seen: list[str] = []
+        occluded = goal_sent = estopped = False
+        while not self._done():  # acts at the same 0.1 s grid points as `run_to` stops at
+            t = rt.mission_time_s()
+            if until_s is not None and t >= until_s:
+                mission.finish("cut", f"the bench stopped the mission at {until_s:.0f} s")
+                break
+            if fault.kind == "occlude" and fault.active(t) != occluded:
+                occluded = not occluded
+                _occlude(self.sim, occluded)
+            if fault.kind == "estop" and fault.active(t) != estopped:
+                estopped = not estopped
+                rt.inject("estop", _estop(estopped).encode())
+            if fault.kind == "goal" and not goal_sent and t >= fault.at_s:
+                goal_sent = True
+                mission.change_goal(_goal_for(fault.value, scenario, self.grid))
+            if fault.at_s <= t <= fault.at_s + fault.duration_s + AFTER_S:
+                problems = mission.peer_problems()
+                if problems and "; ".join(problems) not in seen:
+                    seen.append("; ".join(problems))
+            rt.run_for(0.1, stop=self._done)
+        rt.run_for(END_WATCH_S)
+        rt.stop()
+        assert rt.recorded is not None
+        rt.recorded = [m for m in rt.recorded if SERVICES[m[1]].logged]
+        run_dir.mkdir(parents=True, exist_ok=True)
+        rt.write_log(run_dir / LOG_NAME)
+        run_info = {"outcome": mission.outcome, "outcome_reason": mission.outcome_reason,
+                    "runtime": "lockstep", "seed": self.seed, "fault": fault.name}  # fmt: skip
+        metrics = write_report(run_dir / LOG_NAME, run_dir, scenario.model, self.grid, run_info)
+        row = judge(fault, self.truth, self.grid, scenario, run_dir)
+        row.update(
+            runtime="lockstep",
+            outcome=mission.outcome,
+            outcome_reason=mission.outcome_reason,
+            processes_ended="yes (one process)",
+            metrics_written=(run_dir / "metrics.json").exists() and bool(metrics),
+            status_seen=seen[:3],
+            tampered=rt.tampered,
+            injected=self.injector.sent,
+            collisions=metrics.get("robot_collisions", 0) + metrics.get("person_collisions", 0),
+        )
+        return row
+
+    def forked_row(self, fault: Fault, run_dir: Path, until_s: float | None = None) -> dict:
+        """`finish(fault, ...)` in a forked copy of this run, which stays as it is; the row."""
+        read_fd, write_fd = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the copy: finish, send the row, and leave without any cleanup
+            code = 0
+            try:
+                os.close(read_fd)
+                with os.fdopen(write_fd, "w") as out:
+                    json.dump(self.finish(fault, run_dir, until_s), out, default=str)
+            except BaseException:
+                traceback.print_exc()
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(write_fd)
+        with os.fdopen(read_fd) as got:
+            text = got.read()
+        _, status = os.waitpid(pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0 or not text:
+            raise RuntimeError(f"{fault.name}: the forked mission failed (see its traceback)")
+        return json.loads(text)
+
+
 def run_lockstep_fault(
     fault: Fault, scenario: Scenario, seed: int, run_dir: Path, *, until_s: float | None = None
 ) -> dict:
     """One mission with `fault`; returns the table's row (see bench.faults). With `until_s`
     the mission is cut at that mission time (tests judge the fault, not the arrival)."""
-    if fault.timeout_s is not None:
-        scenario = dataclasses.replace(scenario, timeout_s=fault.timeout_s)
-    nodes = build_nodes(scenario, seed)
-    mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
-    ref: list[TamperingRuntime] = []
-    injector = Injector(ref)
-    rt = TamperingRuntime([*nodes, mission, injector], fault, mission, seed, record=True)
-    ref.append(rt)
-    grid = OccupancyGrid.load(scenario.map_path)
-    sim = next(n for n in nodes if isinstance(n, SimNode))
-    truth: list[tuple[float, float, float, float]] = []  # mission t, speed, person x, y
-
-    def on_truth(_: str, data: bytes) -> None:
-        gt = sim_ground_truth_lcmt.decode(data)
-        truth.append((rt.mission_time_s(), math.hypot(gt.robot_vx, gt.robot_vy),
-                      gt.person_x, gt.person_y))  # fmt: skip
-
-    rt.listen("sim_ground_truth", on_truth)
-    seen: list[str] = []
-    done = lambda: mission.outcome is not None  # noqa: E731
-    occluded = goal_sent = estopped = False
-    while not done():
-        rt.run_for(0.1, stop=done)
-        t = rt.mission_time_s()
-        if until_s is not None and t >= until_s:
-            mission.finish("cut", f"the bench stopped the mission at {until_s:.0f} s")
-        if fault.kind == "occlude" and fault.active(t) != occluded:
-            occluded = not occluded
-            _occlude(sim, occluded)
-        if fault.kind == "estop" and fault.active(t) != estopped:
-            estopped = not estopped
-            rt.inject("estop", _estop(estopped).encode())
-        if fault.kind == "goal" and not goal_sent and t >= fault.at_s:
-            goal_sent = True
-            mission.change_goal(_goal_for(fault.value, scenario, grid))
-        if fault.at_s <= t <= fault.at_s + fault.duration_s + AFTER_S:
-            problems = mission.peer_problems()
-            if problems and "; ".join(problems) not in seen:
-                seen.append("; ".join(problems))
-    rt.run_for(END_WATCH_S)
-    rt.stop()
-    assert rt.recorded is not None
-    rt.recorded = [m for m in rt.recorded if SERVICES[m[1]].logged]
-    rt.write_log(run_dir / LOG_NAME)
-    run_info = {"outcome": mission.outcome, "outcome_reason": mission.outcome_reason,
-                "runtime": "lockstep", "seed": seed, "fault": fault.name}  # fmt: skip
-    metrics = write_report(run_dir / LOG_NAME, run_dir, scenario.model, grid, run_info)
-    row = judge(fault, truth, grid, scenario, run_dir)
-    row.update(
-        runtime="lockstep",
-        outcome=mission.outcome,
-        outcome_reason=mission.outcome_reason,
-        processes_ended="yes (one process)",
-        metrics_written=(run_dir / "metrics.json").exists() and bool(metrics),
-        status_seen=seen[:3],
-        tampered=rt.tampered,
-        injected=injector.sent,
-        collisions=metrics.get("robot_collisions", 0) + metrics.get("person_collisions", 0),
-    )
-    return row
+    return LockstepFaultRun(scenario, seed).finish(fault, run_dir, until_s)
 
 
 def judge(fault: Fault, truth, grid: OccupancyGrid, scenario: Scenario, run_dir: Path) -> dict:

@@ -1,6 +1,6 @@
 """Faults on the real multi-process stack (bench.fault_processes), judged from the ground truth
-the sim publishes: a killed planning or perception process stops the robot (within 100 ms is the
-target, not yet met), is restarted, and the mission completes; a hung control lets the robot's
+the sim publishes: a killed planning or perception process stops the robot within 100 ms, is
+restarted, and the mission completes; a hung control lets the robot's
 watchdog stop it; a second stack is refused; a Ctrl-C while stopping still leaves a complete
 log."""
 
@@ -44,14 +44,15 @@ def test_a_killed_process_is_restarted_and_the_mission_completes(killed):
     assert row["outcome"] == "success", row
 
 
-@pytest.mark.xfail(
-    reason="issue 12's 100 ms target is missed: 0.115 s (planning) and 0.145 s (perception) "
-    "measured during make test; the robot's own two 20 ms command filters take ~70 ms of it",
-    strict=False,
-)
 def test_a_killed_process_stops_the_robot_within_100_ms(killed):
+    """From the kill to a true speed below STILL on the sim's ground truth (50 Hz): the
+    crossing interpolated between the two samples around it, an upper bound of the true moment
+    (the robot's filtered decay is convex there, so the chord crosses later). The launcher
+    holds the robot when it sees the process exiting, not once the kernel has torn it down."""
     _, row = killed
-    assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= STOP_S, row
+    stages = row["stop_stages_s"]
+    assert stages["zero_command_logged"] <= stages["still_interpolated"], row
+    assert stages["still_interpolated"] <= STOP_S, row
 
 
 def test_a_hung_control_lets_the_robots_watchdog_stop_it(tmp_path):
