@@ -29,15 +29,15 @@ from control.safety import (
     clamp_to_limits,
 )
 from control.timing import RollingWindow
-from core.input_bounds import hybrid_state_check, state_estimator_check
-from core.model import ModelParams, U
-from core.node import Node, NodeState
-from core.scenario import Scenario
+from domain.model import ModelParams, U
+from domain.scenario import Scenario
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.input_bounds import hybrid_state_check, state_estimator_check
+from runtime.node import Node, NodeState
 
 #: Overrides that are normal operation, not a degraded stack.
 _NORMAL = {
@@ -81,7 +81,7 @@ class ControlNode(Node):
         self.commands_clipped = 0
         # Plans are checked for NaN here, so that they count as rejected plans.
         self.subscribe("local_plan", self.on_plan, allow_nonfinite=True)
-        # Out-of-range states are dropped and counted at receipt (core.input_bounds).
+        # Out-of-range states are dropped and counted at receipt (runtime.input_bounds).
         self.subscribe("hybrid_state", self.on_hybrid_state, check=hybrid_state_check(params))
         self.subscribe("state_estimator", self.on_robot_state, check=state_estimator_check)
         self.subscribe("estop", self.on_estop)
@@ -111,7 +111,7 @@ class ControlNode(Node):
         self.hybrid = msg
 
     def on_robot_state(self, msg: state_estimator_lcmt) -> None:
-        self.robot = msg  # its liveness (core.health) is what the safety layer checks
+        self.robot = msg  # its liveness (runtime.health) is what the safety layer checks
 
     def on_estop(self, msg: estop_lcmt) -> None:
         self.estop.on_message(msg.engage, msg.release, msg.source)

@@ -28,11 +28,9 @@ from collections import deque
 import numpy as np
 
 from control.config import ControlConfig
-from core.input_bounds import guide_goal_check, hybrid_state_check, map_check
-from core.model import TAUT, ModelParams, Q, person_position
-from core.node import Node, NodeState
-from core.occupancy_map import OccupancyGrid
-from core.scenario import Scenario
+from domain.model import TAUT, ModelParams, Q, person_position
+from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
@@ -52,6 +50,8 @@ from planning.safe_plan import (
     LocalPlanResult,
     safe_stop_plan,
 )
+from runtime.input_bounds import guide_goal_check, hybrid_state_check, map_check
+from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
@@ -130,7 +130,7 @@ class PlanningNode(Node):
         self.recoveries: list[Recovery] = []
         self._stalls_in_a_row = 0
         # Out-of-range states, goals and maps are dropped and counted at receipt
-        # (core.input_bounds).
+        # (runtime.input_bounds).
         state_check = hybrid_state_check(params)
         self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True, check=state_check)
         self.subscribe("guide_goal", self.on_goal, check=guide_goal_check)

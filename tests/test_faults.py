@@ -13,8 +13,8 @@ import pytest
 from bench.fault_lockstep import GARBAGE_KINDS, Fault, LockstepFaultRun, run_lockstep_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from control.config import ControlConfig
-from core.mission_log import MissionLog
-from core.scenario import Scenario
+from domain.scenario import Scenario
+from evaluation.mission_log import MissionLog
 from perception.config import PerceptionConfig
 from sim.config import RobotConfig, SimConfig
 

@@ -1,4 +1,4 @@
-"""Well-formed but out-of-range input messages (core.input_bounds): what the stack's own
+"""Well-formed but out-of-range input messages (runtime.input_bounds): what the stack's own
 producers send passes, values no producer can send are dropped at receipt, counted in the
 heartbeat and named in the status, and the node goes on with what it had."""
 
@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 
 from control.node import ControlNode
-from core.input_bounds import (
+from domain.model import ModelParams
+from domain.scenario import Scenario
+from evaluation.mission import goal_message
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
+from lcmtypes.process_status_lcmt import process_status_lcmt
+from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
+from planning.node import PlanningNode
+from runtime.input_bounds import (
     LOAD_CELL_FULL_SCALE_N,
     MAX_GOAL_TOLERANCE_M,
     guide_goal_check,
@@ -18,15 +26,7 @@ from core.input_bounds import (
     leash_tension_check,
     state_estimator_check,
 )
-from core.mission import goal_message
-from core.model import ModelParams
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
-from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
-from lcmtypes.process_status_lcmt import process_status_lcmt
-from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
-from planning.node import PlanningNode
+from runtime.lockstep import LockstepRuntime
 from sim.odometry import quat_from_rpy
 from tests.conftest import SCENARIOS
 

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import json
 
-from core.node import NodeState
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
+from domain.scenario import Scenario
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from perception.config import HybridConfig
 from perception.node import PerceptionNode
+from runtime.lockstep import LockstepRuntime
+from runtime.node import NodeState
 from tests.conftest import SCENARIOS
 from tests.perception.test_perception_node import Recorder, World
 

@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from core.model import ModelParams
+from domain.model import ModelParams
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
