@@ -257,7 +257,7 @@ def raise_stack_priority() -> int:
     return os.getpriority(os.PRIO_PROCESS, 0)
 
 
-def _pre_exec(priority: int) -> Callable[[], None]:
+def child_setup(priority: int) -> Callable[[], None]:
     """In the child before exec: die with the launcher, and ask for SCHED_FIFO if wanted (without
     the privilege it keeps normal scheduling)."""
     parent = os.getpid()
@@ -295,6 +295,6 @@ def _popen(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int) 
         stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL,
         start_new_session=True,  # a terminal Ctrl-C reaches the launcher only
-        preexec_fn=_pre_exec(spec.realtime_priority),
+        preexec_fn=child_setup(spec.realtime_priority),
         env={**os.environ, **SINGLE_THREADED},
     )

@@ -11,16 +11,19 @@ import time
 import lcm
 import numpy as np
 
+from apps.processes import PROCESSES
+from apps.supervisor import child_setup
 from control.gamepad import from_gamepad
 from control.safety import Override
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.lcm_tools import with_receive_buffer
 from tests.conftest import ROOT, SCENARIOS
 
 
 def test_process_publishes_interface_at_100_hz_and_stops_on_sigterm(test_lcm_url):
-    lc = lcm.LCM(test_lcm_url)
+    lc = lcm.LCM(with_receive_buffer(test_lcm_url))  # a loaded machine reads late: no drops
     pads: list[gamepad_lcmt] = []
     commands: list[velocity_command_lcmt] = []
     statuses: list[process_status_lcmt] = []
@@ -29,7 +32,11 @@ def test_process_publishes_interface_at_100_hz_and_stops_on_sigterm(test_lcm_url
     lc.subscribe("status_control", lambda c, d: statuses.append(process_status_lcmt.decode(d)))
     scenario = SCENARIOS / "paper_doorway" / "scenario.yaml"
     cmd = [sys.executable, "-m", "apps.control", "--scenario", str(scenario)]
-    proc = subprocess.Popen([*cmd, "--lcm-url", test_lcm_url], cwd=ROOT)
+    # Started as the launcher starts it: at its real-time priority (when allowed), so that the
+    # 10 ms grid is control's own and not a loaded machine's scheduling.
+    control = next(spec for spec in PROCESSES if spec.name == "control")
+    setup = child_setup(control.realtime_priority)
+    proc = subprocess.Popen([*cmd, "--lcm-url", test_lcm_url], cwd=ROOT, preexec_fn=setup)
     try:
         deadline = time.monotonic() + 30.0  # generous: the first import of casadi is slow
         while not pads and time.monotonic() < deadline and proc.poll() is None:
