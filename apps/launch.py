@@ -32,7 +32,7 @@ import yaml
 from apps.bus_claim import claim_bus
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
 from apps.stack import validate_sections
-from apps.supervisor import Supervisor
+from apps.supervisor import Supervisor, raise_stack_priority
 from apps.view import keep_view_open, start_view_process, stop_view_process
 from domain.config import load_yaml
 from domain.occupancy_map import OccupancyGrid
@@ -258,6 +258,7 @@ def main(argv: Sequence[str] | None) -> int:
             return dataclasses.replace(opts, scenario=prior)
         return opts
 
+    raise_stack_priority()  # the children inherit it
     supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event)
     view = None  # (process, page URL): not a child of the stack, which never waits for it
     try:

@@ -33,7 +33,12 @@ from runtime.cli import USER_ERROR_EXIT
 #: between calls) would otherwise compete for the few cores with the other processes.
 SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 STOP_GRACE_S = 5.0  # SIGTERM, then SIGKILL after this long
+#: The stack's niceness: on the robot's computer the guide comes before any other work, so a
+#: busy background job cannot starve the MPC's deadlines or delay the hold (control also asks
+#: for SCHED_FIFO). Needs the privilege (root or CAP_SYS_NICE); without it nothing changes.
+STACK_NICE = -10
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_PF_EXITING = 0x4  # linux/sched.h: the task is in do_exit
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,7 @@ class Child:
     log_grew: float = 0.0
     restart_at: float | None = None  # a restart is due at this monotonic time
     failure: str = ""  # why it is down
+    stat_fd: int = -1  # /proc/PID/stat of the current process, opened on first use
 
 
 @dataclass
@@ -87,6 +93,7 @@ class Supervisor:
                 _terminate(child.proc, child.spec.name)
         finally:  # whatever happened above, no child outlives the launcher
             for child in self.children.values():
+                _close_stat(child)
                 if child.proc.poll() is None:
                     child.proc.kill()
                     child.proc.wait()
@@ -164,6 +171,7 @@ class Supervisor:
 
     def _restart(self, child: Child, now: float) -> None:
         n = child.restarts + 1
+        _close_stat(child)
         opts = self.opts_for_restart(child.spec.name, n)
         child.proc = _popen(child.spec, opts, self.run_dir, n)
         child.opts, child.restarts, child.started = opts, n, now
@@ -173,11 +181,14 @@ class Supervisor:
 
     # --- state -------------------------------------------------------------------------------
     def missing(self) -> list[str]:
-        """Children that are down, restarting or not yet heard from since their (re)start."""
+        """Children that are down, dying, restarting or not yet heard from since their
+        (re)start. A dying child counts at once: the kernel takes tens of ms to tear down a
+        killed process of this size before its exit can be waited for (`check` records the
+        exit then), and the robot must not walk on for that long."""
         out = []
         for name, c in self.children.items():
             heard = (not c.spec.heartbeat and c.log_size > 0) or c.heartbeat is not None
-            if c.restart_at is not None or c.proc.poll() is not None or not heard:
+            if c.restart_at is not None or not heard or _exiting(c):
                 out.append(name)
         return out
 
@@ -198,6 +209,27 @@ def _now() -> float:
     return time.monotonic()
 
 
+def _exiting(child: Child) -> bool:
+    """True once the child has exited or is exiting: its task flags carry PF_EXITING from the
+    moment the kernel starts to tear it down (/proc/PID/stat, field 9), well before it is a
+    zombie that `poll` sees. The stat file stays open: a re-read costs ~15 us."""
+    if child.proc.poll() is not None:
+        return True
+    try:
+        if child.stat_fd < 0:
+            child.stat_fd = os.open(f"/proc/{child.proc.pid}/stat", os.O_RDONLY)
+        fields = os.pread(child.stat_fd, 1024, 0).rsplit(b")", 1)[1].split()
+    except OSError:  # gone (ProcessLookupError) or not readable: poll decides
+        return child.proc.poll() is not None
+    return fields[0] in (b"Z", b"X") or bool(int(fields[6]) & _PF_EXITING)
+
+
+def _close_stat(child: Child) -> None:
+    if child.stat_fd >= 0:
+        os.close(child.stat_fd)
+        child.stat_fd = -1
+
+
 def _size(path: Path) -> int:
     try:
         return path.stat().st_size
@@ -216,7 +248,16 @@ def _terminate(proc: subprocess.Popen, name: str) -> None:
             proc.wait()
 
 
-def _pre_exec(priority: int) -> Callable[[], None]:
+def raise_stack_priority() -> int:
+    """Give this launcher, and so every child it starts, STACK_NICE if it may; returns the
+    niceness it runs at."""
+    with contextlib.suppress(OSError):  # PermissionError included
+        if os.getpriority(os.PRIO_PROCESS, 0) > STACK_NICE:
+            os.setpriority(os.PRIO_PROCESS, 0, STACK_NICE)
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def child_setup(priority: int) -> Callable[[], None]:
     """In the child before exec: die with the launcher, and ask for SCHED_FIFO if wanted (without
     the privilege it keeps normal scheduling)."""
     parent = os.getpid()
@@ -254,6 +295,6 @@ def _popen(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int) 
         stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL,
         start_new_session=True,  # a terminal Ctrl-C reaches the launcher only
-        preexec_fn=_pre_exec(spec.realtime_priority),
+        preexec_fn=child_setup(spec.realtime_priority),
         env={**os.environ, **SINGLE_THREADED},
     )

@@ -36,6 +36,7 @@ from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.input_bounds import hybrid_state_check, state_estimator_check
 from runtime.node import Node, NodeState
 
 #: Overrides that are normal operation, not a degraded stack.
@@ -80,8 +81,9 @@ class ControlNode(Node):
         self.commands_clipped = 0
         # Plans are checked for NaN here, so that they count as rejected plans.
         self.subscribe("local_plan", self.on_plan, allow_nonfinite=True)
-        self.subscribe("hybrid_state", self.on_hybrid_state)
-        self.subscribe("state_estimator", self.on_robot_state)
+        # Out-of-range states are dropped and counted at receipt (runtime.input_bounds).
+        self.subscribe("hybrid_state", self.on_hybrid_state, check=hybrid_state_check(params))
+        self.subscribe("state_estimator", self.on_robot_state, check=state_estimator_check)
         self.subscribe("estop", self.on_estop)
         self.every(cfg.rate_hz, self.tick, name="tick")
 

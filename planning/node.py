@@ -50,6 +50,7 @@ from planning.safe_plan import (
     LocalPlanResult,
     safe_stop_plan,
 )
+from runtime.input_bounds import guide_goal_check, hybrid_state_check, map_check
 from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
@@ -128,9 +129,12 @@ class PlanningNode(Node):
         self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
         self.recoveries: list[Recovery] = []
         self._stalls_in_a_row = 0
-        self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True)
-        self.subscribe("guide_goal", self.on_goal)
-        self.subscribe("map", self.on_map)
+        # Out-of-range states, goals and maps are dropped and counted at receipt
+        # (runtime.input_bounds).
+        state_check = hybrid_state_check(params)
+        self.subscribe("hybrid_state", self.on_state, allow_nonfinite=True, check=state_check)
+        self.subscribe("guide_goal", self.on_goal, check=guide_goal_check)
+        self.subscribe("map", self.on_map, check=map_check(params))
         self.every(cfg.local_rate_hz, self.plan, name="plan")
         self.every(cfg.path_republish_hz, self.republish_path, name="path")
 
