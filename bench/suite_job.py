@@ -32,22 +32,14 @@ WALL_LIMIT_MIN_S = 600.0  # and at least this many [s]
 
 def planner_overrides(planner: str) -> dict:
     """The scenario's planning section for a planner choice: `rigid` is a taut-only guide (the
-    leash never goes slack), `paper` the paper-faithful local MPC formulation (with the paper's
-    A* global planner where the global planner's config offers it)."""
-    from planning.global_planner import GlobalPlannerConfig
-
+    leash never goes slack), `paper` the paper-faithful local MPC formulation (the global plan
+    stays the default's: the paper's A* is only `bench.global_planning`'s baseline)."""
     if planner == "default":
         return {}
     if planner == "rigid":
         return {"global_planner": {"taut_only": True}}
     if planner == "paper":
-        out: dict = {"formulation": "paper"}
-        try:
-            GlobalPlannerConfig(planner="astar")
-            out["global_planner"] = {"planner": "astar"}
-        except ValueError:
-            pass  # the node's global planner does not offer the paper's A*
-        return out
+        return {"formulation": "paper"}
     raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {planner!r}")
 
 

@@ -54,7 +54,7 @@ from planning.footprint import Footprint, person_field
 from planning.goal_config import FinalConfig, resolve_goal
 from planning.lattice_planner import LatticeSearch, SearchResult
 from planning.ompl_planner import LOCKSTEP_TIME_LIMIT, ompl_search
-from planning.pair_motions import PairMotions, turn_radius
+from planning.pair_motions import PairMotions, person_stretch, turn_radius
 from planning.person_reach import PersonReach
 
 STATUS_OK = global_path_lcmt.OK
@@ -80,10 +80,9 @@ class PersonGoal:
 
 @dataclass(frozen=True)
 class GlobalPlannerConfig:
-    # One of PLANNER_NAMES. rrtconnect stays the default for now: the local MPC follows its
-    # paths through paper_doorway's side door, and in the full lockstep mission it stalled at
-    # that door's slack phase on the lattice's paths (2 of 3 seeds); see the module docstring.
-    planner: str = "rrtconnect"
+    # One of PLANNER_NAMES: the lattice finds the cheapest routes, deterministically (module
+    # docstring); the OMPL planners are kept as options and baselines.
+    planner: str = "lattice"
     # Budgets. Lockstep: the expansion count only; real time: also the wall-clock limit.
     max_expansions: int = 20000  # lattice states expanded per plan [-]
     time_limit: float = 0.5  # real-time mode: the whole plan [s] (OMPL in lockstep: 5 s)
@@ -266,11 +265,14 @@ def plan_global(
     *,
     avoid: Sequence[tuple[float, float, float]] = (),
     realtime: bool = False,
+    leash_stiffness: float = math.inf,
 ) -> GlobalPath:
     """A path for robot and person from q_start = (x, y, theta, phi, l) to the person goal, or a
     failure status with its reason. `avoid`: discs (x, y, radius) the person's centre must not
     enter. Lockstep (`realtime` False): only expansion budgets bound the lattice search, so the
-    same inputs give the same path; real time: cfg.time_limit bounds it too."""
+    same inputs give the same path; real time: cfg.time_limit bounds it too.
+    `leash_stiffness`: the identified leash-and-arm stiffness [N/m]; taut turns keep room for
+    the person trailing beyond l0 under the pull (`planning.pair_motions.person_stretch`)."""
     t0 = time.perf_counter()
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
@@ -315,7 +317,10 @@ def plan_global(
             f"margins) from ({px:.2f}, {py:.2f}) to the goal ({goal.x:.2f}, {goal.y:.2f})"
         )
         return failed(STATUS_NO_PASSAGE, reason, name, t0)
-    motions = PairMotions(fp, params, cfg.max_pull_angle, cfg.taut_only, dubins_space(params, cfg))
+    stretch = person_stretch(params, cfg.comfortable_speed, leash_stiffness)
+    motions = PairMotions(
+        fp, params, cfg.max_pull_angle, cfg.taut_only, dubins_space(params, cfg), stretch
+    )
     if cfg.planner == "lattice":
         deadline = t0 + cfg.time_limit if realtime else None
         search = LatticeSearch(

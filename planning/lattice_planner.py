@@ -130,10 +130,11 @@ class LatticeSearch:
         """The taut primitive, sphere-traced: the pair's points move at most `sweep` times the
         person's path, so a sample's clearance bounds the step to the next."""
         fp, m = self.fp, self.m
+        inset = m.arc_inset(kappa)
         s = 0.0
         while True:
             x, y, h = arc_pose(px, py, psi, kappa, s)
-            slack = m.pose_slack(x, y, h, self.l0)
+            slack = m.pose_slack(x, y, h, self.l0, inset)
             if slack < 0.0:
                 return False
             if s >= length:

@@ -37,6 +37,7 @@ from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
+from perception.config import PerceptionConfig
 from planning.config import PlanningConfig
 from planning.global_planner import GlobalPath, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner, MpcBase
@@ -99,10 +100,14 @@ class PlanningNode(Node):
         *,
         grid: OccupancyGrid | None = None,
         control: ControlConfig | None = None,
+        leash_stiffness: float = math.inf,
     ):
         super().__init__("planning")
         self.params = params
         self.cfg = cfg
+        # perception's identified leash-and-arm stiffness: the global plan keeps room at taut
+        # turns for the person trailing beyond l0 under the pull [N/m]
+        self.leash_stiffness = leash_stiffness
         planner_cls = FastLocalPlanner if cfg.formulation == "fast" else PaperLocalPlanner
         # control's acceleration limits bound the plan's input rates: what it checks is run
         self.planner: MpcBase = planner_cls(params, cfg.local, cfg.safe, control)
@@ -141,6 +146,7 @@ class PlanningNode(Node):
             scenario.model,
             scenario.section("planning", PlanningConfig),
             control=scenario.section("control", ControlConfig),
+            leash_stiffness=scenario.section("perception", PerceptionConfig).tracking.leash_stiffness,
         )
 
     # --- inputs --------------------------------------------------------------------------
@@ -286,13 +292,14 @@ class PlanningNode(Node):
         only a definite failure without them makes the goal unreachable."""
         assert self.goal is not None and self.grid is not None
         cfg = self.cfg.global_planner
-        rt = self.realtime  # a wall-clock limit on the search in real time only
-        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, realtime=rt)
+        # a wall-clock limit on the search in real time only
+        kw = {"realtime": self.realtime, "leash_stiffness": self.leash_stiffness}
+        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, **kw)
         if not path.ok and self.avoid:
             self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
                                    f"{path.reason}; planning without them", now)  # fmt: skip
             self.avoid.clear()
-            path = plan_global(self.grid, q, self.goal, self.params, cfg, realtime=rt)
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, **kw)
         self.path, self.plan_note = path, path.note
         self.unreachable = (
             f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""

@@ -12,7 +12,10 @@ x_h + l e_l); l >= l0 means taut.
   (l >= the model's min_leash): `reposition` moves it straight, or tucked in toward the person
   to come round a jamb, as a guide dog steps back to its handler.
 Validity is planning/footprint.py's (robot disk, person disk, leash segment, sphere-traced along
-every motion). Samples are (robot x, robot y, person x, person y, mode of the motion leaving
+every motion). A real person holds the leash with a compliant arm: under the pull's tension F
+they trail `person_stretch` = F / k beyond l0, and a person trailing l0 + delta behind a robot
+on a turn walks a tighter circle than the model's (`turn_inset`). Taut turns therefore keep that
+much more room for the person; straight pulls, where trailing changes nothing sideways, do not. Samples are (robot x, robot y, person x, person y, mode of the motion leaving
 the sample), the input of `planning.global_planner.to_waypoints`.
 """
 
@@ -34,15 +37,44 @@ def turn_radius(params: ModelParams, max_pull_angle: float) -> float:
     return params.leash_length / math.tan(max_pull_angle)
 
 
+def person_stretch(params: ModelParams, speed: float, stiffness: float) -> float:
+    """How far beyond l0 a person pulled at `speed` trails [m]: the top of the model's tension
+    band there, beta1 speed + beta2 + sigma, over the leash-and-arm stiffness [N/m] (inf: an
+    inextensible leash and arm, 0)."""
+    if stiffness <= 0.0:
+        raise ValueError("stiffness must be positive")
+    return max(0.0, params.beta1 * speed + params.beta2 + params.sigma) / stiffness
+
+
+def turn_inset(radius: float, l0: float, stretch: float) -> float:
+    """How much further inside a turn of radius `radius` [m] (the model's person path, the
+    robot l0 ahead on its tangent) a person trailing l0 + stretch walks, in the steady state
+    (the leash tangent to both circles, so r_person^2 + ell^2 = r_robot^2): an upper bound on
+    an arc, which a follower approaches from outside [m]."""
+    if stretch <= 0.0:
+        return 0.0
+    inner = radius * radius - 2.0 * l0 * stretch - stretch * stretch
+    return radius - math.sqrt(max(inner, 0.0))
+
+
 class PairMotions:
     """The pair's motions between vertices v = (x_h, y_h, psi, l): validity and expansion into
     samples. A vertex with l >= l0 is taut (the robot at l0); `dubins` is the OMPL Dubins space
     of the taut person's motion."""
 
     def __init__(
-        self, fp: Footprint, params: ModelParams, max_pull_angle: float, taut_only: bool, dubins
+        self,
+        fp: Footprint,
+        params: ModelParams,
+        max_pull_angle: float,
+        taut_only: bool,
+        dubins,
+        stretch: float = 0.0,  # person_stretch: how far beyond l0 the pulled person trails [m]
     ) -> None:
         self.fp = fp
+        self.stretch = stretch
+        # The Dubins curves turn at the tightest radius: the inset of every turning sample.
+        self.dubins_inset = turn_inset(turn_radius(params, max_pull_angle), params.leash_length, stretch)
         self.l0 = params.leash_length
         self.min_leash = params.min_leash
         self.taut_only = taut_only
@@ -60,9 +92,20 @@ class PairMotions:
         return v[3] >= self.l0 - 1e-9
 
     # --- validity ---------------------------------------------------------------------
-    def pose_slack(self, px: float, py: float, psi: float, ell: float) -> float:
+    def pose_slack(self, px: float, py: float, psi: float, ell: float, inset: float = 0.0) -> float:
+        """min clearance slack of the pair's footprints [m], the person's `inset` [m] tighter
+        (a taut turn: `turn_inset`)."""
         ell = min(ell, self.l0)
-        return self.fp.pair_slack(px, py, px + ell * math.cos(psi), py + ell * math.sin(psi))
+        s = self.fp.pair_slack(px, py, px + ell * math.cos(psi), py + ell * math.sin(psi))
+        if inset > 0.0 and s >= 0.0:
+            s = min(s, self.fp.person_slack(px, py) - inset)
+        return s
+
+    def arc_inset(self, kappa: float) -> float:
+        """The person's inset on a taut arc of curvature kappa [1/m] (0 when straight) [m]."""
+        if kappa == 0.0 or self.stretch <= 0.0:
+            return 0.0
+        return turn_inset(1.0 / abs(kappa), self.l0, self.stretch)
 
     def state_valid(self, s) -> bool:
         return self.pose_slack(s[0], s[1], s[2], s[3]) >= 0.0
@@ -90,9 +133,14 @@ class PairMotions:
             return self.pose_slack(a[0], a[1], a[2], self.l0) >= 0.0
         tmp, fp = self._tmp, self.fp
         t = 0.0
+        yaw = a[2]
         while True:
             self.dubins.interpolate(self._d0, self._d1, t / length, tmp)
-            slack = self.pose_slack(tmp.getX(), tmp.getY(), tmp.getYaw(), self.l0)
+            # A sample whose heading changed since the last one is on (the end of) a turn.
+            turned = abs(wrap_angle(tmp.getYaw() - yaw)) > 1e-6
+            yaw = tmp.getYaw()
+            inset = self.dubins_inset if turned else 0.0
+            slack = self.pose_slack(tmp.getX(), tmp.getY(), yaw, self.l0, inset)
             if slack < 0.0:
                 return False
             if t >= length:

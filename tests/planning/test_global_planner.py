@@ -5,6 +5,7 @@ note, goal in a wall, off the map, no passage), avoided discs, and determinism."
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -27,6 +28,7 @@ from planning.global_planner import (
     robot_goal,
 )
 from planning.lattice_planner import GOAL_RADIUS_SHARE
+from planning.pair_motions import person_stretch, turn_inset
 from scenarios.draw_maps import draw
 from tests.conftest import SCENARIOS
 from tests.planning.pair_checks import min_clearances, persons, replay_person_error
@@ -343,3 +345,70 @@ def test_times_charge_slack_moves_and_switches():
     h = np.column_stack(person_position(Q(*w[k : k + 2].T)))
     step = math.dist(h[0], h[1]) / CONFIG.comfortable_speed
     assert t[k + 1] - t[k] == pytest.approx(step + CONFIG.switch_penalty_s)
+
+
+# --- the person trailing beyond l0 under the pull ---------------------------------------------
+def trailing_person(robot: np.ndarray, person: np.ndarray, distance: float) -> np.ndarray:
+    """Where a person starting at `person`, who walks toward the robot and stays `distance`
+    behind it once the leash is taut, goes as the robot follows the (N, 2) points `robot` (a
+    tractrix, traced every centimetre)."""
+    h = np.array(person, dtype=float)
+    out = []
+    for a, b in itertools.pairwise(robot):
+        n = max(1, math.ceil(math.dist(a, b) / 0.01))
+        for i in range(1, n + 1):
+            r = a + (b - a) * i / n
+            gap = math.dist(h, r)
+            if gap > distance:
+                h = r + (h - r) * distance / gap
+            out.append(h.copy())
+    return np.array(out)
+
+
+def test_person_stretch_is_the_tension_band_top_over_the_stiffness():
+    speed = CONFIG.comfortable_speed
+    top = MODEL.beta1 * speed + MODEL.beta2 + MODEL.sigma
+    assert person_stretch(MODEL, speed, 450.0) == pytest.approx(top / 450.0)
+    assert person_stretch(MODEL, speed, math.inf) == 0.0
+    with pytest.raises(ValueError):
+        person_stretch(MODEL, speed, 0.0)
+
+
+@pytest.mark.parametrize("radius", [1.2, 2.0, 4.0])
+def test_turn_inset_bounds_a_trailing_person_on_a_circle(radius):
+    # The model's person walks a circle of `radius`, the robot l0 ahead on its tangent; a
+    # person trailing l0 + 0.19 m behind that robot settles on a smaller circle, from outside.
+    l0, stretch = MODEL.leash_length, 0.19
+    robot_radius = math.hypot(radius, l0)
+    a = np.linspace(0.0, 4.0 * math.pi, 4000)
+    robot = np.column_stack([robot_radius * np.cos(a), robot_radius * np.sin(a)])
+    behind = robot[0] - (l0 + stretch) * np.array([0.0, 1.0])  # on the tangent, behind
+    h = trailing_person(robot, behind, l0 + stretch)
+    r = np.hypot(h[:, 0], h[:, 1])
+    inset = turn_inset(radius, l0, stretch)
+    assert 0.0 < inset < radius
+    assert r[-1] == pytest.approx(radius - inset, abs=0.01)  # settled
+    assert r.min() >= radius - inset - 0.01  # never further in: a bound on the arc
+    assert turn_inset(radius, l0, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("width", [1.4, 1.8])
+def test_a_trailing_person_keeps_its_margin_at_a_taut_corner(width):
+    # At the identified stiffness (the default sim person's arm in series with the leash) the
+    # person trails ~0.19 m beyond l0 and cuts the junction's corner deeper than the model's
+    # person; planned for it, the trailing person keeps the margin (without: 0.22-0.24 m).
+    grid = junction(width)
+    q0 = np.array([2.5, 1.0 + width / 2, 0.0, 0.0, 1.2])
+    goal = PersonGoal(10.0 - width / 2, 8.0, 0.5, math.pi / 2)
+    need = MODEL.person_radius + CONFIG.margin
+    stretch = person_stretch(MODEL, CONFIG.comfortable_speed, 450.0)
+
+    def trailing_clearance(stiffness: float) -> float:
+        path = plan_global(grid, q0, goal, MODEL, CONFIG, leash_stiffness=stiffness)
+        check_path(grid, path, q0, goal)
+        w = path.waypoints
+        h = trailing_person(w[:, :2], persons(w[:1])[0], MODEL.leash_length + stretch)
+        return float(grid.distance_at(h[:, 0], h[:, 1], blocked=True).min())
+
+    assert trailing_clearance(math.inf) < need
+    assert trailing_clearance(450.0) >= need
