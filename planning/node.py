@@ -142,11 +142,12 @@ class PlanningNode(Node):
     @classmethod
     def from_scenario(cls, scenario: Scenario, *, seed: int) -> PlanningNode:
         del seed  # planning is deterministic (OMPL's RNG is seeded by the global planner)
+        perception = scenario.section("perception", PerceptionConfig)
         return cls(
             scenario.model,
             scenario.section("planning", PlanningConfig),
             control=scenario.section("control", ControlConfig),
-            leash_stiffness=scenario.section("perception", PerceptionConfig).tracking.leash_stiffness,
+            leash_stiffness=perception.tracking.leash_stiffness,
         )
 
     # --- inputs --------------------------------------------------------------------------

@@ -15,8 +15,8 @@ Validity is planning/footprint.py's (robot disk, person disk, leash segment, sph
 every motion). A real person holds the leash with a compliant arm: under the pull's tension F
 they trail `person_stretch` = F / k beyond l0, and a person trailing l0 + delta behind a robot
 on a turn walks a tighter circle than the model's (`turn_inset`). Taut turns therefore keep that
-much more room for the person; straight pulls, where trailing changes nothing sideways, do not. Samples are (robot x, robot y, person x, person y, mode of the motion leaving
-the sample), the input of `planning.global_planner.to_waypoints`.
+much more room for the person; straight pulls, where trailing changes nothing sideways, do not.
+Samples are (robot x, robot y, person x, person y, mode of the motion leaving the sample), the input of `planning.global_planner.to_waypoints`.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class PairMotions:
         self.fp = fp
         self.stretch = stretch
         # The Dubins curves turn at the tightest radius: the inset of every turning sample.
-        self.dubins_inset = turn_inset(turn_radius(params, max_pull_angle), params.leash_length, stretch)
+        radius = turn_radius(params, max_pull_angle)
+        self.dubins_inset = turn_inset(radius, params.leash_length, stretch)
         self.l0 = params.leash_length
         self.min_leash = params.min_leash
         self.taut_only = taut_only
