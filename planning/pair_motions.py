@@ -16,7 +16,8 @@ every motion). A real person holds the leash with a compliant arm: under the pul
 they trail `person_stretch` = F / k beyond l0, and a person trailing l0 + delta behind a robot
 on a turn walks a tighter circle than the model's (`turn_inset`). Taut turns therefore keep that
 much more room for the person; straight pulls, where trailing changes nothing sideways, do not.
-Samples are (robot x, robot y, person x, person y, mode of the motion leaving the sample), the input of `planning.global_planner.to_waypoints`.
+Samples are (robot x, robot y, person x, person y, mode of the motion leaving the sample), the
+input of `planning.global_planner.to_waypoints`.
 """
 
 from __future__ import annotations
