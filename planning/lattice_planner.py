@@ -102,6 +102,21 @@ class LatticeSearch:
             length = max(cfg.primitive_length, radius * turn * self.dpsi)
             for sign in (1, -1):
                 self.primitives.append((sign * turn, sign * turn * self.dpsi / length, length))
+        # Precomputed per heading bin (the lattice's headings repeat): the robot's offset from
+        # its person, and each taut primitive's (turn, end offset of the person, of the robot,
+        # cost), so that an expansion is additions and look-ups.
+        self.robot_offset = [
+            (self.l0 * math.cos(self.psi(k)), self.l0 * math.sin(self.psi(k)))
+            for k in range(self.n_bins)
+        ]
+        self.primitive_ends = []
+        for k in range(self.n_bins):
+            ends = []
+            for j, (turn, kappa, length) in enumerate(self.primitives):
+                x, y, _ = arc_pose(0.0, 0.0, self.psi(k), kappa, length)
+                rx, ry = self.robot_offset[(k + turn) % self.n_bins]
+                ends.append((j, turn, x, y, x + rx, y + ry, length / cfg.comfortable_speed))
+            self.primitive_ends.append(ends)
         scale = self.n_bins / 48.0
         self.reposition_turns = sorted(
             {round(sign * t * scale) for t in REPOSITION_TURNS for sign in (1, -1)} - {0},
@@ -121,6 +136,11 @@ class LatticeSearch:
 
     def robot(self, px: float, py: float, psi: float) -> tuple[float, float]:
         return px + self.l0 * math.cos(psi), py + self.l0 * math.sin(psi)
+
+    def robot_at(self, px: float, py: float, k: int) -> tuple[float, float]:
+        """The taut robot of the person at (px, py) on heading bin k."""
+        dx, dy = self.robot_offset[k % self.n_bins]
+        return px + dx, py + dy
 
     def key(self, px: float, py: float, k: int) -> tuple[int, int, int]:
         c = self.cfg.cell_size
@@ -270,13 +290,13 @@ class LatticeSearch:
     def expand(self, heap, closed, g, px, py, k, psi, index) -> None:
         cfg = self.cfg
         fp = self.fp
-        for j, (turn, kappa, length) in enumerate(self.primitives):
-            x, y, h = arc_pose(px, py, psi, kappa, length)
+        for j, turn, dx, dy, rx, ry, cost in self.primitive_ends[k % self.n_bins]:
+            x, y = px + dx, py + dy
             # Ends in a wall are dropped at once; the edge itself is traced when taken.
-            if fp.person_slack(x, y) < 0.0 or fp.robot_slack(*self.robot(x, y, h)) < 0.0:
+            if fp.person_slack(x, y) < 0.0 or fp.robot_slack(px + rx, py + ry) < 0.0:
                 continue
             if self.key(x, y, k + turn) not in closed:
-                self.push(heap, g + length * self.inv_speed, (x, y, k + turn, index, _TAUT, j))
+                self.push(heap, g + cost, (x, y, k + turn, index, _TAUT, j))
         if cfg.taut_only:
             return
         # The repositionings all keep the person (and so h) where it is: one entry, at the
@@ -289,11 +309,11 @@ class LatticeSearch:
         return chord / self.cfg.reposition_speed + 2.0 * self.cfg.switch_penalty_s
 
     def expand_repositionings(self, heap, closed, g, px, py, k, index) -> None:
-        r0 = self.robot(px, py, self.psi(k))
+        r0 = self.robot_at(px, py, k)
         for turn in self.reposition_turns:
             if self.key(px, py, k + turn) in closed:
                 continue
-            r1 = self.robot(px, py, self.psi(k + turn))
+            r1 = self.robot_at(px, py, k + turn)
             cost = self.reposition_cost(self.psi(k), self.psi(k + turn))
             self.push(heap, g + cost, (px, py, k + turn, index, _REPOSITION, (r0, r1, False)))
 
