@@ -23,6 +23,7 @@ from bench.common import print_table, stats_ms, write_json
 from domain.config import load_yaml
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
+from perception.config import PerceptionConfig
 from planning.astar_baseline import astar_baseline
 from planning.footprint import Footprint
 from planning.global_planner import GlobalPath, GlobalPlannerConfig, PersonGoal, plan_global
@@ -43,6 +44,11 @@ class Query:
     q0: np.ndarray
     goal: PersonGoal
     scenario: Scenario
+
+    @property
+    def leash_stiffness(self) -> float:
+        """Perception's identified leash-and-arm stiffness, as the planning node plans with."""
+        return self.scenario.section("perception", PerceptionConfig).tracking.leash_stiffness
 
     @property
     def size(self) -> float:
@@ -105,7 +111,10 @@ def building_queries(map_path: Path, base: Query, pad: float) -> list[Query]:
 def timed(
     planner: Callable[..., GlobalPath], q: Query, configs: list[GlobalPlannerConfig], realtime
 ) -> tuple[list[GlobalPath], dict]:
-    paths = [planner(q.grid, q.q0, q.goal, q.scenario.model, c, realtime=realtime) for c in configs]
+    kw = {"realtime": realtime}
+    if planner is plan_global:  # the paper's A* has no person stretch
+        kw["leash_stiffness"] = q.leash_stiffness
+    paths = [planner(q.grid, q.q0, q.goal, q.scenario.model, c, **kw) for c in configs]
     ok = [p for p in paths if p.ok]
     times = stats_ms([p.plan_time_ms * 1e-3 for p in paths])
     best = min(ok, key=lambda p: p.cost) if ok else None
@@ -159,7 +168,11 @@ def main(argv: Sequence[str] | None) -> int:
         seeds = [dataclasses.replace(ompl, seed=i + 1) for i in range(args.repeats)]
         entries.append(("ompl", *timed(plan_global, q, seeds, True)))
         m = q.scenario.model
-        refs = [plan_global(q.grid, q.q0, q.goal, m, c, realtime=True) for c in reference]
+        k = q.leash_stiffness
+        refs = [
+            plan_global(q.grid, q.q0, q.goal, m, c, realtime=True, leash_stiffness=k)
+            for c in reference
+        ]
         # The paper's A* stops with the robot within half a lattice step of its goal, short of
         # it or beyond: its cost is not the same task's, so it does not enter the reference.
         found = [p for label, ps, _ in entries if label != "paper A*" for p in ps]

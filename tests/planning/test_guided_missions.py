@@ -96,16 +96,7 @@ def test_a_start_inside_a_wall_is_a_one_line_error(app, who, start, person, tmp_
     "scenario",
     [
         SCENARIOS / "door_straight_100",
-        pytest.param(
-            MAPS / "corridor_junction",
-            marks=pytest.mark.xfail(
-                reason="known failure with the default RRT-Connect global plan: the pair goes "
-                "slack at the junction, the person drops out of the camera's view behind the "
-                "corner, the track is lost (t = 20 s) and the robot holds still to the timeout; "
-                "nothing re-acquires a lost person yet (the lattice planner's route succeeds)",
-                strict=False,
-            ),
-        ),
+        MAPS / "corridor_junction",
     ],
     ids=lambda p: p.name,
 )
