@@ -28,12 +28,12 @@ seeds) at median 1.22x (max 2.58x) and a path that changes with the seed; the pa
 1.6 saved 16 % more expansions for up to +19 % (s_bend). 32 headings instead of 48: 29 % fewer
 expansions, worst cost 1.113x of the best vs 1.103x; 64: more expansions and 1.147x (an early
 sweep, before the 2-D wave had knight moves).
-Not yet the default: in full lockstep missions on paper_doorway (sim person, perception) the
-local MPC followed the lattice's path through the side door on seed 0 (success, 38.2 s, slack
-at the door) but stalled at its slack phase on seeds 1 and 2 ("Maximum_Iterations_Exceeded"
-with the wall-clock limits relaxed), where RRT-Connect's straight pull up through the door is
-followed (seed 1: success, 39.9 s). The model-only closed loop (bench.local_planning's) follows
-the lattice path to the goal.
+The default: it solves the 90-degree junction and the straight doors that RRT-Connect's first
+solutions detour or lose the person at. Taut turns keep room for a person trailing beyond l0
+under the pull (`planning.pair_motions.person_stretch`): without it the planned side-door arc of
+paper_doorway left a trailing person 0.20 m from the jamb (bench: a tractrix at l0 + 0.19 m
+along the plan), with it 0.27 m. In closed loop the local MPC does not always execute the
+planned slack repositioning there (README, open issues).
 """
 
 from __future__ import annotations
