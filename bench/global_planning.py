@@ -200,7 +200,8 @@ def main(argv: Sequence[str] | None) -> int:
     ]
     print_table("Global planning: lattice vs the paper's A* vs OMPL RRT-Connect", rows, columns)
     room = summary["lattice_room_times_ms"]
-    ratios = [r for r in summary["lattice_cost_ratio"].values() if math.isfinite(r)]
+    finite = {n: r for n, r in summary["lattice_cost_ratio"].items() if math.isfinite(r)}
+    ratios = list(finite.values())
     if room:
         summary["lattice_room_p50_ms"] = float(np.percentile(room, 50))
         summary["lattice_room_p95_ms"] = float(np.percentile(room, 95))
@@ -209,7 +210,7 @@ def main(argv: Sequence[str] | None) -> int:
             f" p95 {summary['lattice_room_p95_ms']:.1f} ms (target p95 <= 100 ms, aim 50 ms)"
         )
     if ratios:
-        worst = max(summary["lattice_cost_ratio"], key=lambda n: summary["lattice_cost_ratio"][n])
+        worst = max(finite, key=lambda n: finite[n])  # among the queries the lattice solved
         summary["lattice_cost_ratio_max"] = max(ratios)
         print(
             f"lattice cost / reference: max {max(ratios):.3f} ({worst}), "
