@@ -26,10 +26,20 @@ Choices, and why:
   every solve); a plan using more slack than the margin d is rejected (safe stop).
 - Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
   `realtime` (multi-process), so lockstep plans depend on their inputs alone.
-- Solver: IPOPT, warm-started. FATROP (in CasADi) was measured ~1.8x faster per solve on
-  this stage-wise layout but hung in its restoration phase on infeasible schedules; SQP with
-  a fixed iteration count, a distance-field (B-spline) obstacle model and build-time code
-  generation were not tried in this version (see the README's open issues).
+- Solver: IPOPT, warm-started (primal and dual) from the previous plan shifted in time.
+  Where its time went, measured on the guided loop (bench.local_planning): the exact
+  Hessian of the Lagrangian (RK4 shooting differentiated twice, 67k SX instructions, ~2 ms
+  a call) was most of each iteration, and a mode schedule that could not be met failed its
+  30 iterations at every solve before the next candidate converged in 2-4. So the NLP's
+  functions are C compiled at build time (`make mpc`, `planning.mpc_codegen`; the
+  interpreted NLP when no library matches), and a schedule that failed at the last solve
+  is retried with a few iterations only. A Gauss-Newton Hessian for warm starts (the
+  cost's, constant: `gauss_newton_hessian`) is an option, off: it changed the side-door
+  manoeuvre of paper_doorway into a collision of the person with the jamb. FATROP (in CasADi)
+  was measured too: ~3x less time per iteration than IPOPT, but from a warm start it took
+  ~3x the iterations (it takes no multipliers) and its restoration phase ran to seconds on
+  some states; CasADi's sqpmethod with its QP solvers took 80-250 ms per iteration here.
+  A distance-field obstacle model and a shorter horizon were not tried.
 
 The two formulations differ only in how s_k is obtained and how the program is solved:
 - fast (this module, the default): s_k is a *parameter*, a mode schedule enumerated per solve
@@ -46,12 +56,7 @@ in collision, it is the safe stop plan (status 1) with the reason.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,13 +84,14 @@ from domain.model import (
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from planning.config import LocalMpcConfig, SafePlanConfig
+from planning.mpc_codegen import find_library
 from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 
 NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
-CACHE_DIR = Path(__file__).resolve().parents[1] / "build" / "mpc"  # compiled NLPs (jit)
+GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
 
 
 def wrap_near(angle: float, ref: float) -> float:
@@ -138,7 +144,7 @@ class Nlp:
     lbg: np.ndarray
     ubg: np.ndarray
     base_options: dict
-    jit: bool = False
+    library: Path | None = None  # the NLP compiled at build time (planning.mpc_codegen)
     _solvers: dict = field(default_factory=dict)
 
     @property
@@ -149,11 +155,11 @@ class Nlp:
         key = repr(sorted(options.items()))
         if key not in self._solvers:
             opts = {**self.base_options, **options}
-            solver = ca.nlpsol("local_mpc", self.plugin, self.problem, opts)
-            if self.jit:
-                library = compiled_nlp(solver)
+            if self.library is None:
+                solver = ca.nlpsol("local_mpc", self.plugin, self.problem, opts)
+            else:
                 opts = {k: v for k, v in opts.items() if k != "expand"}
-                solver = ca.nlpsol("local_mpc", self.plugin, str(library), opts)
+                solver = ca.nlpsol("local_mpc", self.plugin, str(self.library), opts)
             self._solvers[key] = solver
         return self._solvers[key]
 
@@ -170,33 +176,6 @@ class _Previous:
     modes: np.ndarray
     lam_g: np.ndarray
     lam_x: np.ndarray
-
-
-def compiled_nlp(solver: ca.Function) -> Path:
-    """The NLP's functions as C, compiled by gcc once and cached by the code's hash under
-    build/mpc/ (~20 s the first time, then a load): evaluations ~2x faster than CasADi's
-    virtual machine. The file is written under a temporary name and renamed, so that
-    processes starting together never load a half-written library."""
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=CACHE_DIR) as tmp:
-        # CasADi writes generated code to the working directory only: a unique name there.
-        name = f"local_mpc_{os.getpid()}_{Path(tmp).name}.c"
-        solver.generate_dependencies(name, {"with_header": False})
-        source = Path(tmp) / "local_mpc.c"
-        shutil.move(name, source)
-        code = source.read_text().replace(name[:-2], "local_mpc")  # the name is in the code
-        source.write_text(code)
-        digest = hashlib.sha1(code.encode()).hexdigest()[:16]
-        library = CACHE_DIR / f"local_mpc_{digest}.so"
-        if not library.exists():
-            built = Path(tmp) / library.name
-            subprocess.run(
-                ["gcc", "-fPIC", "-shared", "-O1", str(source), "-o", str(built), "-lm"],
-                check=True,
-                capture_output=True,
-            )
-            os.replace(built, library)
-    return library
 
 
 def build_nlp(
@@ -354,7 +333,26 @@ def build_nlp(
         np.array(lbg, float),
         np.array(ubg, float),
         options,
-        jit=cfg.jit,
+    )
+
+
+def gauss_newton_hessian(problem: dict) -> ca.Function:
+    """The Lagrangian's Hessian without the constraints' curvature: lam_f times the cost's
+    (constant: the cost is quadratic) Hessian, plus a diagonal that keeps the steps of the
+    variables the cost does not weigh short (a Levenberg-Marquardt term; with 1e-6 IPOPT
+    wandered for 100+ iterations from a cold start). The exact Hessian differentiates the
+    RK4 shooting twice (67k SX instructions, ~2 ms a call, measured); this one costs
+    nothing to evaluate. For warm starts only (`LocalMpcConfig.hessian`): from one, IPOPT
+    takes about as many iterations with it as with the exact one; cold starts 2-3x more."""
+    x, p, f, g = problem["x"], problem["p"], problem["f"], problem["g"]
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+    hess = lam_f * ca.hessian(f, x)[0] + GN_REGULARISATION * ca.SX.eye(x.numel())
+    return ca.Function(
+        "nlp_hess_l",
+        [x, p, lam_f, lam_g],
+        [ca.triu(hess)],
+        ["x", "p", "lam_f", "lam_g"],
+        ["triu_hess_gamma_x_x"],
     )
 
 
@@ -376,6 +374,7 @@ class MpcBase:
         self.control = control or ControlConfig()  # its limiter bounds the input rates
         self._selector: ObstacleSelector | None = None
         self._prev: _Previous | None = None
+        self._failed: list[np.ndarray] = []  # schedules the last solve tried in vain
         self._ref_key: int | None = None
         self._ref_index = 0
         self.nlp = self._build_nlp()
@@ -384,6 +383,7 @@ class MpcBase:
     def reset(self) -> None:
         """Forget the warm start and the progress along the reference."""
         self._prev = None
+        self._failed = []
         self._ref_key = None
         self._ref_index = 0
 
@@ -669,12 +669,21 @@ class MpcBase:
         return np.vstack([q, ahead_q]), modes.astype(float)
 
 
-def fast_solver_options(cfg: LocalMpcConfig, *, warm: bool, realtime: bool) -> dict:
+def _same_schedule(a: np.ndarray, b: np.ndarray) -> bool:
+    """`a` is `b`, or `b` one knot later (the horizon moved on by about a knot)."""
+    return bool(np.array_equal(a, b) or np.array_equal(a[:-1], b[1:]))
+
+
+def fast_solver_options(
+    cfg: LocalMpcConfig, *, warm: bool, realtime: bool, retry: bool = False
+) -> dict:
     """IPOPT options measured fastest on bench/local_planning: loose tolerances suffice (a plan
     is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
-    caps always; a wall-clock limit only in real time."""
+    caps always (`retry`: the smaller one of a schedule that failed last time); a wall-clock
+    limit only in real time."""
+    warm_cap = cfg.retry_max_iterations if retry else cfg.max_iterations
     opts: dict = {
-        "ipopt.max_iter": cfg.max_iterations if warm else cfg.cold_max_iterations,
+        "ipopt.max_iter": warm_cap if warm else cfg.cold_max_iterations,
         "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-2,
         "ipopt.acceptable_iter": 2,
@@ -707,7 +716,7 @@ class FastLocalPlanner(MpcBase):
         return self.cfg.deadline_s
 
     def _build_nlp(self) -> Nlp:
-        return build_nlp(
+        nlp = build_nlp(
             self.params,
             self.cfg,
             self.control,
@@ -715,6 +724,20 @@ class FastLocalPlanner(MpcBase):
             free_time=self.cfg.free_final_time,
             base_options=QUIET_IPOPT,
         )
+        if self.cfg.compiled:
+            nlp.library = find_library(nlp.problem)
+        return nlp
+
+    @functools.cached_property
+    def _warm_hessian(self) -> dict:
+        """Solver options for warm starts: the Gauss-Newton Hessian when configured."""
+        if self.cfg.hessian != "gauss-newton":
+            return {}
+        return {"hess_lag": gauss_newton_hessian(self.nlp.problem)}
+
+    def _solver(self, *, warm: bool, realtime: bool, retry: bool = False) -> ca.Function:
+        opts = fast_solver_options(self.cfg, warm=warm, realtime=realtime, retry=retry)
+        return self.nlp.solver({**opts, **self._warm_hessian} if warm else opts)
 
     @functools.cached_property
     def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -834,18 +857,20 @@ class FastLocalPlanner(MpcBase):
         lay = self.nlp.layout
         warm = self._warm_guess(q, t_now, horizon)
         t_guess = horizon if lay.free_time else None
-        solver = self.nlp.solver(
-            fast_solver_options(self.cfg, warm=warm is not None, realtime=realtime)
-        )
+        solver = self._solver(warm=warm is not None, realtime=realtime)
+        retry = self._solver(warm=warm is not None, realtime=realtime, retry=True)
         best: LocalPlanResult | None = None
         best_lam: tuple = ()
         tried, iters, reasons = 0, 0, []
         target = along[-1]
         h = horizon / self.cfg.knots
+        failed: list[np.ndarray] = []
         for schedule in self.schedules(q, mode, target, knot_modes, h, u_now):
             if best is not None and tried >= self.cfg.max_schedules:
                 break
             tried += 1
+            again = any(_same_schedule(schedule, f) for f in self._failed)
+            solver_k = retry if again and warm is not None else solver
             guess = warm if warm is not None else self._guess(q, along, horizon, schedule, u_now)
             x0 = self._pack_guess(lay, guess, u_now, schedule, t_guess)
             lbx, ubx, lbg, ubg = self.schedule_bounds(schedule)
@@ -859,11 +884,12 @@ class FastLocalPlanner(MpcBase):
             }
             if warm is not None and self._prev is not None:
                 args["lam_g0"], args["lam_x0"] = self._prev.lam_g, self._prev.lam_x
-            sol = solver(**args)
-            stats = solver.stats()
+            sol = solver_k(**args)
+            stats = solver_k.stats()
             iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
-                reasons.append(stats["return_status"])
+                reasons.append(str(stats["return_status"]))
+                failed.append(schedule)
                 continue
             cost = float(sol["f"])
             if best is None or cost < best.cost:
@@ -875,6 +901,7 @@ class FastLocalPlanner(MpcBase):
                 )
                 best.details["obstacle_slack_m"] = slack
                 best_lam = (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel())
+        self._failed = failed
         if best is None:
             reason = "solver failed: " + ", ".join(reasons)
             return LocalPlanResult.failed(self.name, reason, iters)
