@@ -28,12 +28,12 @@ seeds) at median 1.22x (max 2.58x) and a path that changes with the seed; the pa
 1.6 saved 16 % more expansions for up to +19 % (s_bend). 32 headings instead of 48: 29 % fewer
 expansions, worst cost 1.113x of the best vs 1.103x; 64: more expansions and 1.147x (an early
 sweep, before the 2-D wave had knight moves).
-Not yet the default: in full lockstep missions on paper_doorway (sim person, perception) the
-local MPC followed the lattice's path through the side door on seed 0 (success, 38.2 s, slack
-at the door) but stalled at its slack phase on seeds 1 and 2 ("Maximum_Iterations_Exceeded"
-with the wall-clock limits relaxed), where RRT-Connect's straight pull up through the door is
-followed (seed 1: success, 39.9 s). The model-only closed loop (bench.local_planning's) follows
-the lattice path to the goal.
+The default: it solves the 90-degree junction and the straight doors that RRT-Connect's first
+solutions detour or lose the person at. Taut turns keep room for a person trailing beyond l0
+under the pull (`planning.pair_motions.person_stretch`): without it the planned side-door arc of
+paper_doorway left a trailing person 0.20 m from the jamb (bench: a tractrix at l0 + 0.19 m
+along the plan), with it 0.27 m. In closed loop the local MPC does not always execute the
+planned slack repositioning there (README, open issues).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ from planning.footprint import Footprint, person_field
 from planning.goal_config import FinalConfig, resolve_goal
 from planning.lattice_planner import LatticeSearch, SearchResult
 from planning.ompl_planner import LOCKSTEP_TIME_LIMIT, ompl_search
-from planning.pair_motions import PairMotions, turn_radius
+from planning.pair_motions import PairMotions, person_stretch, turn_radius
 from planning.person_reach import PersonReach
 
 STATUS_OK = global_path_lcmt.OK
@@ -80,10 +80,9 @@ class PersonGoal:
 
 @dataclass(frozen=True)
 class GlobalPlannerConfig:
-    # One of PLANNER_NAMES. rrtconnect stays the default for now: the local MPC follows its
-    # paths through paper_doorway's side door, and in the full lockstep mission it stalled at
-    # that door's slack phase on the lattice's paths (2 of 3 seeds); see the module docstring.
-    planner: str = "rrtconnect"
+    # One of PLANNER_NAMES: the lattice finds the cheapest routes, deterministically (module
+    # docstring); the OMPL planners are kept as options and baselines.
+    planner: str = "lattice"
     # Budgets. Lockstep: the expansion count only; real time: also the wall-clock limit.
     max_expansions: int = 20000  # lattice states expanded per plan [-]
     time_limit: float = 0.5  # real-time mode: the whole plan [s] (OMPL in lockstep: 5 s)
@@ -266,11 +265,14 @@ def plan_global(
     *,
     avoid: Sequence[tuple[float, float, float]] = (),
     realtime: bool = False,
+    leash_stiffness: float = math.inf,
 ) -> GlobalPath:
     """A path for robot and person from q_start = (x, y, theta, phi, l) to the person goal, or a
     failure status with its reason. `avoid`: discs (x, y, radius) the person's centre must not
     enter. Lockstep (`realtime` False): only expansion budgets bound the lattice search, so the
-    same inputs give the same path; real time: cfg.time_limit bounds it too."""
+    same inputs give the same path; real time: cfg.time_limit bounds it too.
+    `leash_stiffness`: the identified leash-and-arm stiffness [N/m]; taut turns keep room for
+    the person trailing beyond l0 under the pull (`planning.pair_motions.person_stretch`)."""
     t0 = time.perf_counter()
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
@@ -315,7 +317,10 @@ def plan_global(
             f"margins) from ({px:.2f}, {py:.2f}) to the goal ({goal.x:.2f}, {goal.y:.2f})"
         )
         return failed(STATUS_NO_PASSAGE, reason, name, t0)
-    motions = PairMotions(fp, params, cfg.max_pull_angle, cfg.taut_only, dubins_space(params, cfg))
+    stretch = person_stretch(params, cfg.comfortable_speed, leash_stiffness)
+    motions = PairMotions(
+        fp, params, cfg.max_pull_angle, cfg.taut_only, dubins_space(params, cfg), stretch
+    )
     if cfg.planner == "lattice":
         deadline = t0 + cfg.time_limit if realtime else None
         search = LatticeSearch(
