@@ -18,7 +18,7 @@ VIEWER_STAMP := $(VENV)/.viewer-installed
 RUN_FLAGS := $(if $(filter 1,$(VIEW)),--view) $(if $(filter 1,$(MCAP)),--mcap)
 RUN_DEPS := $(TYPES_STAMP) $(if $(filter 1,$(VIEW)),$(VIEWER_STAMP))
 
-.PHONY: venv viewer types test test-fast run-robot run-lockstep spy bench lint format clean
+.PHONY: venv viewer types test test-fast replay replay-update run-robot run-lockstep spy bench lint format clean
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -48,6 +48,13 @@ test: $(TYPES_STAMP)
 
 test-fast: $(TYPES_STAMP)
 	$(BIN)/pytest -q -m "not slow"
+
+# Golden replay tests (apps.replay): `make test` runs the same check (tests/test_replay.py).
+replay: $(TYPES_STAMP)
+	$(PY) -m apps.replay
+
+replay-update: $(TYPES_STAMP)
+	$(PY) -m apps.replay --update
 
 run-robot: $(RUN_DEPS)
 	$(PY) -m apps.launch --scenario $(SCENARIO) --seed $(SEED) $(RUN_FLAGS) $(ARGS)

@@ -23,20 +23,22 @@ def validate_sections(scenario: Scenario) -> None:
     scenario.check_start(OccupancyGrid.load(scenario.map_path))
 
 
-def build_nodes(scenario: Scenario, seed: int, *, with_sim: bool = True) -> list[Node]:
-    """sim (optional), perception, planning, control: the order lockstep steps them in."""
+def build_node(name: str, scenario: Scenario, seed: int) -> Node:
+    """The node of process `name` (sim, perception, planning or control) for `scenario`."""
     from control.node import ControlNode
     from perception.node import PerceptionNode
     from planning.node import PlanningNode
     from sim.node import SimNode
 
+    classes = {"sim": SimNode, "perception": PerceptionNode, "planning": PlanningNode,
+               "control": ControlNode}  # fmt: skip
     try:
-        nodes: list[Node] = [SimNode.from_scenario(scenario, seed=seed)] if with_sim else []
-        nodes += [
-            PerceptionNode.from_scenario(scenario, seed=seed),
-            PlanningNode.from_scenario(scenario, seed=seed),
-            ControlNode.from_scenario(scenario, seed=seed),
-        ]
+        return classes[name].from_scenario(scenario, seed=seed)
     except (FileNotFoundError, ValueError) as exc:
         raise UserError(f"{scenario.path}: {exc}") from None
-    return nodes
+
+
+def build_nodes(scenario: Scenario, seed: int, *, with_sim: bool = True) -> list[Node]:
+    """sim (optional), perception, planning, control: the order lockstep steps them in."""
+    names = ("sim", "perception", "planning", "control")
+    return [build_node(name, scenario, seed) for name in names if with_sim or name != "sim"]
