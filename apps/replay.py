@@ -8,8 +8,8 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from core.cli import UserError, parser, run_main
 from evaluation.replay import CASE, PROCESSES, REFERENCE_DIR, ReplayError, check, run_case, update
+from runtime.cli import UserError, parser, run_main
 
 
 def main(argv: Sequence[str] | None) -> int:

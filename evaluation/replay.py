@@ -27,10 +27,10 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from core.node import Node, PeriodicTask
-from core.runtime_lockstep import LockstepRuntime
-from core.scenario import Scenario
-from core.services import SERVICES, service
+from domain.scenario import Scenario
+from runtime.lockstep import LockstepRuntime
+from runtime.node import Node, PeriodicTask
+from runtime.services import SERVICES, service
 
 REPO = Path(__file__).resolve().parent.parent
 REFERENCE_DIR = REPO / "tests" / "replay"
@@ -145,7 +145,7 @@ def record(nodes: list[Node], duration_s: float) -> Recording:
 def record_case(case: ReplayCase = CASE) -> Recording:
     """The recording of `case`: the whole stack and the mission monitor, as apps.run_lockstep."""
     from apps.stack import build_nodes
-    from core.mission import MissionNode
+    from evaluation.mission import MissionNode
 
     scenario = Scenario.load(case.scenario)
     mission = MissionNode(scenario, peers=PROCESSES_WITH_SIM)
