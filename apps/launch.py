@@ -31,12 +31,12 @@ import yaml
 
 from apps.bus_claim import claim_bus
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
-from apps.stack import validate_sections
 from apps.supervisor import Supervisor
 from apps.view import keep_view_open, start_view_process, stop_view_process
 from domain.config import load_yaml
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
+from domain.stack import validate_sections
 from drivers.config import Hardware
 from evaluation.mission import MissionNode, Outcome
 from evaluation.run_folder import (
@@ -285,7 +285,7 @@ def main(argv: Sequence[str] | None) -> int:
             if view is not None and sys.exc_info()[0] is not None:  # failing: no view left
                 stop_view_process(view[0])
     print()
-    outcome = (node.outcome if node is not None else None) or "interrupted"
+    outcome = (node.outcome if node is not None else None) or Outcome.INTERRUPTED
     reason = (node.outcome_reason if node is not None else "") or "stopped by the user"
     print(f"{outcome}: {reason}")
     parts = merge_log_parts(log_path) if log_path.exists() else []
@@ -311,7 +311,7 @@ def main(argv: Sequence[str] | None) -> int:
     print(run_dir, flush=True)
     if view is not None:
         keep_view_open(*view)
-    return 0 if outcome == "success" and metrics.get("success") else 1
+    return 0 if outcome == Outcome.SUCCESS and metrics.get("success") else 1
 
 
 if __name__ == "__main__":

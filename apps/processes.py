@@ -1,5 +1,6 @@
-"""The process table: every process of the stack, once (openpilot's process config). The
-launcher only reconciles "what should run" against "what runs"."""
+"""The launcher's process table: how to start each process of the stack table
+(`domain.stack`) and the logger, and when (openpilot's process config). The launcher only
+reconciles "what should run" against "what runs"."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from drivers.config import DRIVER_NAMES
+from domain.stack import DRIVER, NODE, SIM, StackProcess, processes
 from runtime.lcm_tools import lcm_tool, with_receive_buffer
 from runtime.services import SERVICES
 
@@ -28,20 +29,17 @@ class ProcessSpec:
     name: str
     argv: Callable[[LaunchOptions], list[str]]
     should_run: Callable[[LaunchOptions], bool]
-    #: A crashed or hung process is restarted (apps.supervisor); if not, the mission fails.
-    restartable: bool = True
+    restartable: bool = True  # see domain.stack.StackProcess
     #: It publishes `status_<name>` (its hang is a silent heartbeat); else the logger's file.
     heartbeat: bool = True
-    #: SCHED_FIFO priority where the OS allows it (0 = normal scheduling). Control's 100 Hz
-    #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it.
-    realtime_priority: int = 0
+    realtime_priority: int = 0  # see domain.stack.StackProcess
     #: Wait this long before stopping it, so it still hears the others' last messages [s].
     drain_s: float = 0.0
 
 
-def _node(module: str) -> Callable[[LaunchOptions], list[str]]:
+def _node(p: StackProcess) -> Callable[[LaunchOptions], list[str]]:
     def argv(o: LaunchOptions) -> list[str]:
-        return [sys.executable, "-m", module, "--scenario", o.scenario, "--seed", str(o.seed),
+        return [sys.executable, "-m", p.entry, "--scenario", o.scenario, "--seed", str(o.seed),
                 "--lcm-url", o.lcm_url]  # fmt: skip
 
     return argv
@@ -54,9 +52,9 @@ def _logger(o: LaunchOptions) -> list[str]:
             o.log_path]  # fmt: skip
 
 
-def _driver(name: str) -> Callable[[LaunchOptions], list[str]]:
+def _driver(p: StackProcess) -> Callable[[LaunchOptions], list[str]]:
     def argv(o: LaunchOptions) -> list[str]:
-        return [sys.executable, "-m", f"apps.{name}", "--hardware", o.hardware,
+        return [sys.executable, "-m", p.entry, "--hardware", o.hardware,
                 "--lcm-url", o.lcm_url]  # fmt: skip
 
     return argv
@@ -74,16 +72,22 @@ def _simulated(o: LaunchOptions) -> bool:
     return not o.real_robot
 
 
+def _spec(p: StackProcess) -> ProcessSpec:
+    """How the launcher starts a process of the stack table, and when."""
+    if p.kind == DRIVER:
+        argv, should_run = _driver(p), _configured(p.name)
+    else:
+        argv, should_run = _node(p), _simulated if p.kind == SIM else _always
+    return ProcessSpec(p.name, argv, should_run, p.restartable, True, p.realtime_priority)
+
+
 #: Start order matters: the logger first (no message is lost), the sim (or, on the real robot,
-#: the sensor drivers the hardware file names) before its readers.
+#: the sensor drivers the hardware file names) before its readers. The launcher runs itself.
 PROCESSES: tuple[ProcessSpec, ...] = (
     ProcessSpec("logger", _logger, _always, heartbeat=False, drain_s=0.5),
-    # The sim is the robot and the world: a restart would be a different world.
-    ProcessSpec("sim", _node("apps.sim"), _simulated, restartable=False),
-    *(ProcessSpec(name, _driver(name), _configured(name)) for name in DRIVER_NAMES),
-    ProcessSpec("perception", _node("apps.perception"), _always),
-    ProcessSpec("planning", _node("apps.planning"), _always),
-    ProcessSpec("control", _node("apps.control"), _always, realtime_priority=20),
+    *(_spec(p) for p in processes(SIM)),
+    *(_spec(p) for p in processes(DRIVER)),
+    *(_spec(p) for p in processes(NODE)),
 )
 
 #: What a real Mini Cheetah and its sensor drivers must publish when the sim is not started.

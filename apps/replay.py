@@ -8,8 +8,8 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-from evaluation.replay import CASE, PROCESSES, REFERENCE_DIR, ReplayError, check, run_case, update
-from runtime.cli import UserError, parser, run_main
+from evaluation.replay import CASE, PROCESSES, REFERENCE_DIR, check, run_case, update
+from runtime.cli import parser, run_main
 
 
 def main(argv: Sequence[str] | None) -> int:
@@ -21,10 +21,7 @@ def main(argv: Sequence[str] | None) -> int:
     wall0 = time.perf_counter()
     print(f"replay: {CASE.scenario.name} seed {CASE.seed}, first {CASE.duration_s:g} s", flush=True)
     _, runs = run_case(CASE, processes)
-    try:
-        diffs = update(runs) if args.update else check(runs)
-    except ReplayError as exc:
-        raise UserError(str(exc)) from None
+    diffs = update(runs) if args.update else check(runs)
     for diff in diffs:
         for line in diff.summary():
             print(line)

@@ -9,10 +9,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from apps.stack import build_nodes, validate_sections
 from apps.view import forward_lockstep, keep_view_open, start_view_process, stop_view_process
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
+from domain.stack import SIMULATED_NODES, build_nodes, validate_sections
 from evaluation.mission import MissionNode
 from evaluation.run_folder import (
     LOG_NAME,
@@ -30,6 +30,9 @@ from runtime.services import SERVICES
 from viz.mcap_export import export_mcap
 
 PROGRESS_EVERY_S = 5.0  # simulated seconds between progress lines
+#: Metrics measured with the wall clock, for the record only (solve times, the run's own
+#: duration), and the run folder's own paths: all that may differ between two runs of a mission.
+NOT_OUTCOMES = ("local_solve_time_ms", "wall_time_s", "realtime_factor", "log", "plots")
 
 
 @dataclass
@@ -40,6 +43,10 @@ class LockstepResult:
     metrics: dict
     wall_s: float
     sim_s: float
+
+    def outcomes(self) -> dict:
+        """The metrics that a deterministic rerun of the mission must reproduce exactly."""
+        return {k: v for k, v in self.metrics.items() if k not in NOT_OUTCOMES}
 
 
 def run_mission(
@@ -52,7 +59,7 @@ def run_mission(
 ) -> LockstepResult:
     """`view_lcm_url`: also publish the drawn channels there, for a live view (apps.view)."""
     validate_sections(scenario)
-    mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+    mission = MissionNode(scenario, peers=SIMULATED_NODES)
     rt = LockstepRuntime([*build_nodes(scenario, seed), mission], record=True)
     if view_lcm_url is not None:
         forward_lockstep(rt, view_lcm_url)

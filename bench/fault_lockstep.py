@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from apps.stack import build_nodes
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Goal, Scenario
+from domain.stack import SIMULATED_NODES, build_nodes
 from evaluation.mission import MissionNode
 from evaluation.mission_log import MissionLog
 from evaluation.run_folder import LOG_NAME, write_report
@@ -237,7 +237,7 @@ def run_lockstep_fault(
     if fault.timeout_s is not None:
         scenario = dataclasses.replace(scenario, timeout_s=fault.timeout_s)
     nodes = build_nodes(scenario, seed)
-    mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+    mission = MissionNode(scenario, peers=SIMULATED_NODES)
     ref: list[TamperingRuntime] = []
     injector = Injector(ref)
     rt = TamperingRuntime([*nodes, mission, injector], fault, mission, seed, record=True)

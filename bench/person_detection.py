@@ -24,10 +24,11 @@ import cv2
 import numpy as np
 
 from bench.common import print_table, stats_ms, time_calls, write_json
+from domain.gamepad import velocity_to_gamepad
+from domain.model import TAUT, U
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
 from domain.se2 import transform_points
-from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
@@ -141,10 +142,7 @@ class ScriptedDriver(Node):
             if self.now() < end:
                 v, w = v_end, w_end
                 break
-        msg = gamepad_lcmt()
-        msg.leftStickAnalog = [0.0, v]  # forward = left[1]
-        msg.rightStickAnalog = [-w, 0.0]  # yaw rate = -right[0]
-        self.publish("interface", msg)
+        self.publish("interface", velocity_to_gamepad(U(v, 0.0, w)))
 
 
 def _sim_run(taut_measurement: bool, seed: int) -> dict:
@@ -201,7 +199,7 @@ def _sim_run(taut_measurement: bool, seed: int) -> dict:
         "l_rms_m": float(rms[3]),
         "mode_agreement": float(np.mean(mode_ok)),
         "valid_fraction": float(np.mean(valid)),
-        "taut_fraction_truth": float(np.mean([g.mode == 1 for g in gt])),
+        "taut_fraction_truth": float(np.mean([g.mode == TAUT for g in gt])),
     }
 
 

@@ -196,7 +196,7 @@ class ControlNode(Node):
         if sample is not None:
             msg.plan_vx, msg.plan_vy, msg.plan_omega = sample.u
         msg.plan_id = self.plan.plan_id if self.plan is not None else -1
-        msg.mode = sample.mode if sample is not None else -1
+        msg.mode = sample.mode if sample is not None else velocity_command_lcmt.NO_MODE
         msg.override_code = int(verdict.override)
         msg.reason = verdict.reason
         msg.valid = verdict.action in (Action.FOLLOW, Action.SLOW)  # the command follows a plan

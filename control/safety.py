@@ -29,7 +29,7 @@ import numpy as np
 
 from control.config import ControlConfig
 from control.plan_follower import Plan
-from domain.model import ModelParams, U
+from domain.model import SLACK, TAUT, ModelParams, U
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 
@@ -130,11 +130,11 @@ def _plan_problem(
     scalars = (msg.cost, msg.solve_time_ms)
     if not np.isfinite(values).all() or not all(math.isfinite(v) for v in scalars):
         return ("non_finite", "non-finite value in the plan")
-    if msg.status not in (0, *_STOP_STATUS):
+    if msg.status not in (local_plan_lcmt.OK, *_STOP_STATUS):
         return ("status", f"unknown status {msg.status}")
     if not msg.valid:
         return ("invalid", f"plan marked invalid ({msg.reason or 'no reason'})")
-    if msg.status == 0 and n < 2:
+    if msg.status == local_plan_lcmt.OK and n < 2:
         return ("shape", f"a plan to follow needs 2 knots or more, got {n}")
     if current is not None and msg.utime < current.utime:
         return ("order", f"starts before the current plan {current.plan_id}")
@@ -145,8 +145,8 @@ def _plan_problem(
         return ("time", "knot times must start at >= 0 and increase")
     if n and t[-1] > cfg.max_horizon_s:
         return ("time", f"horizon {t[-1]:.1f} s exceeds {cfg.max_horizon_s:.1f} s")
-    if np.any((np.asarray(msg.mode) != 0) & (np.asarray(msg.mode) != 1)):
-        return ("bounds", "mode must be 0 (slack) or 1 (taut)")
+    if not np.isin(np.asarray(msg.mode), (SLACK, TAUT)).all():
+        return ("bounds", f"mode must be {SLACK} (slack) or {TAUT} (taut)")
     k = 1.0 + cfg.limit_margin
     if np.any(np.hypot(vx, vy) > params.max_speed * k):
         return ("bounds", f"|v| {np.hypot(vx, vy).max():.2f} m/s over the limit")
@@ -206,7 +206,7 @@ def assess(
             return Verdict(Override.NO_PLAN, "no plan received yet")
         return Verdict(Override.PLAN_REJECTED, str(rejection))
     rejected = f"; newest {rejection}" if rejection is not None else ""
-    if plan.status == 0 and now_utime >= plan.end_utime:
+    if plan.status == local_plan_lcmt.OK and now_utime >= plan.end_utime:
         return Verdict(Override.HORIZON_PASSED, f"plan {plan.plan_id}: horizon passed{rejected}")
     if plan.status in _STOP_STATUS:
         why = f": {plan.reason}" if plan.reason else ""

@@ -28,8 +28,10 @@ from typing import Any, NamedTuple
 import casadi as ca
 import numpy as np
 
-SLACK = 0
-TAUT = 1
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+
+SLACK = hybrid_state_lcmt.SLACK  # the leash modes, defined with the messages that carry them
+TAUT = hybrid_state_lcmt.TAUT
 MODE_NAMES = {SLACK: "slack", TAUT: "taut"}
 
 

@@ -31,10 +31,11 @@ from domain.config import ConfigError, from_dict, load_yaml
 from domain.model import ModelParams, Q, person_position
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
+from domain.stack import SIMULATED_NODES
 
 T = TypeVar("T")
 
-PROCESS_SECTIONS = ("sim", "perception", "planning", "control")
+PROCESS_SECTIONS = SIMULATED_NODES
 LEASH_SAMPLES = 25  # points checked along the start's leash [-]
 
 

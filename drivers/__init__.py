@@ -6,8 +6,8 @@ downstream changes between the sim and the robot. Protocol and device logic live
 processes in `apps/` are thin shells.
 """
 
-from runtime.cli import UserError
+from domain.errors import InputError
 
 
-class DeviceError(UserError):
+class DeviceError(InputError):
     """A device that is missing or does not speak its protocol (one line, names the device)."""

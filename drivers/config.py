@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from domain.config import ConfigError, from_dict, load_yaml, require_positive
+from domain.stack import DRIVER, names
 
-DRIVER_NAMES = ("rplidar", "camera", "gimbal_leash")
+DRIVER_NAMES = names(DRIVER)  # the stack table's drivers
 
 
 @dataclass(frozen=True)

@@ -25,14 +25,18 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
 
-import lcm
 import numpy as np
 from scipy import optimize
 
-from domain.model import ModelParams, Q, U, leash_speed, person_position, taut_rates
-from lcmtypes.gamepad_lcmt import gamepad_lcmt
-from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
+from domain.errors import InputError
+from domain.gamepad import velocity_from_gamepad
+from domain.model import TAUT, ModelParams, Q, U, leash_speed, person_position, taut_rates
+from evaluation.lcm_log import iter_messages
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+
+
+class IdentificationError(InputError):
+    """The log cannot identify the model (too little of what the fit needs)."""
 
 
 class _Alpha(NamedTuple):
@@ -98,25 +102,15 @@ def read_log(path: str | Path, leash_length: float) -> Recording:
     gts: list[sim_ground_truth_lcmt] = []
     cmds: list[tuple[int, tuple[float, float, float]]] = []
     cells: list[tuple[int, float]] = []
-    log = lcm.EventLog(str(path), "r")
-    for ev in log:
+    for ev, m in iter_messages(path, ("sim_ground_truth", "interface", "leash_tension")):
         if ev.channel == "sim_ground_truth":
-            gts.append(sim_ground_truth_lcmt.decode(ev.data))
+            gts.append(m)
         elif ev.channel == "interface":
-            g = gamepad_lcmt.decode(ev.data)
-            cmds.append(
-                (
-                    ev.timestamp,
-                    (g.leftStickAnalog[1], -g.leftStickAnalog[0], -g.rightStickAnalog[0]),
-                )
-            )
-        elif ev.channel == "leash_tension":
-            m = leash_tension_lcmt.decode(ev.data)
-            if m.valid:
-                cells.append((m.utime, m.tension))
-    log.close()
+            cmds.append((ev.timestamp, tuple(velocity_from_gamepad(m))))
+        elif m.valid:
+            cells.append((m.utime, m.tension))
     if len(gts) < 10 or not cmds:
-        raise ValueError(f"{path}: needs sim_ground_truth and interface messages")
+        raise IdentificationError(f"{path}: needs sim_ground_truth and interface messages")
     t_us = np.array([g.utime for g in gts], dtype=np.int64)
     rx = np.array([[g.robot_x, g.robot_y, g.robot_theta] for g in gts])
     pxy = np.array([[g.person_x, g.person_y] for g in gts])
@@ -135,7 +129,7 @@ def read_log(path: str | Path, leash_length: float) -> Recording:
         j = np.searchsorted(f_t, t_us, side="right") - 1
         ok = (j >= 0) & (t_us - f_t[np.maximum(j, 0)] < 20_000)
         tension[ok] = f_v[j[ok]]
-    taut = np.array([g.mode == 1 for g in gts])
+    taut = np.array([g.mode == TAUT for g in gts])
     return Recording(t_us * 1e-6, q, u, taut, tension, pxy, np.hypot(d[:, 0], d[:, 1]))
 
 
@@ -204,7 +198,7 @@ def fit_leash_stiffness(rec: Recording, l0: float, min_tension: float) -> float:
     pseudo-measurement of the person needs (`perception.tracking.leash_stiffness`)."""
     ok = rec.taut & np.isfinite(rec.tension) & (rec.tension >= min_tension)
     if ok.sum() < 10:
-        raise ValueError(f"only {int(ok.sum())} taut samples above {min_tension:g} N")
+        raise IdentificationError(f"only {int(ok.sum())} taut samples above {min_tension:g} N")
     slope, _ = np.polyfit(rec.tension[ok], rec.distance[ok] - l0, 1)
     return float("inf") if slope <= 0 else float(1.0 / slope)
 
@@ -223,7 +217,9 @@ def identify(rec: Recording, l0: float, cfg: IdentificationConfig | None = None)
     cfg = cfg or IdentificationConfig()
     starts, h, dt = _windows(rec, cfg)
     if len(starts) < 10:
-        raise ValueError(f"only {len(starts)} taut windows of {cfg.horizon_s} s in the log")
+        raise IdentificationError(
+            f"only {len(starts)} taut windows of {cfg.horizon_s} s in the log"
+        )
     # The paper's method: sample [0, 1]^4, keep the least mean squared error.
     t0 = time.perf_counter()
     cand = np.random.default_rng(cfg.seed).random((cfg.samples, 4))

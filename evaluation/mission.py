@@ -20,6 +20,7 @@ import json
 import math
 from dataclasses import dataclass
 
+from domain.model import MODE_NAMES, SLACK, TAUT
 from domain.scenario import Goal, Scenario
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.human_state_lcmt import human_state_lcmt
@@ -27,6 +28,7 @@ from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from planning.safe_plan import status_name
 from runtime.node import Node, NodeState
 from runtime.services import status_channel
 
@@ -37,20 +39,15 @@ NO_GOAL_REASON = "no goal"  # planning's safe-stop reason while it has no goal
 
 
 class Outcome:
+    """How a mission ended, as `metrics.json` and the launcher's heartbeat name it (names, not
+    codes: the outcome travels as JSON, and LCM constants can only be numbers)."""
+
     SUCCESS = "success"
     TIMEOUT = "timeout"
     COLLISION = "collision"
     UNREACHABLE = "unreachable"
     FAILED = "failed"  # a fault the stack could not recover from; the reason names it
-
-
-PLAN_STATUS_NAMES = {
-    local_plan_lcmt.OK: "ok",
-    local_plan_lcmt.SAFE_STOP: "safe-stop",
-    local_plan_lcmt.GOAL_REACHED: "goal",
-    local_plan_lcmt.NO_PATH: "no-path",
-    local_plan_lcmt.UNREACHABLE: "unreachable",
-}
+    INTERRUPTED = "interrupted"  # stopped by the user (Ctrl-C) before any of the above
 
 
 def goal_message(goal: Goal, goal_id: int, utime: int) -> guide_goal_lcmt:
@@ -183,13 +180,13 @@ class MissionNode(Node):
             self._person = (msg.x, msg.y)
 
     def on_hybrid_state(self, msg: hybrid_state_lcmt) -> None:
-        self.progress.mode = "taut" if msg.mode == 1 else "slack"
+        self.progress.mode = MODE_NAMES[TAUT if msg.mode == TAUT else SLACK]
         self.progress.tension_n = msg.tension
 
     def on_local_plan(self, msg: local_plan_lcmt) -> None:
         self._plan_times.append(self.now_utime())
         del self._plan_times[:-20]
-        self.progress.plan_status = PLAN_STATUS_NAMES.get(msg.status, str(msg.status))
+        self.progress.plan_status = status_name(msg.status)
         if msg.status == local_plan_lcmt.UNREACHABLE and self.started:
             self.finish(Outcome.UNREACHABLE, msg.reason or "planning: goal unreachable")
         if (

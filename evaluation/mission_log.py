@@ -1,19 +1,17 @@
 """Reading an LCM event log of a run into per-channel time series (for metrics, plots, replay
-checks). Messages are decoded with the service table's types; an undecodable event is counted,
-never fatal."""
+checks), with the one log reader and its error policy (`evaluation.lcm_log`); an undecodable
+event is counted, never fatal."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import lcm
 import numpy as np
 
-from runtime.cli import UserError
-from runtime.services import SERVICES
+from evaluation.lcm_log import iter_messages
 
 
 @dataclass
@@ -25,29 +23,14 @@ class MissionLog:
 
     @classmethod
     def load(cls, path: str | Path, channels: Iterable[str] | None = None) -> MissionLog:
-        path = Path(path)
-        wanted = set(channels) if channels is not None else None
-        try:
-            events = lcm.EventLog(str(path), "r")
-        except OSError as exc:
-            raise UserError(f"{path}: cannot open as an LCM log: {exc}") from None
-        log = cls(path)
-        try:
-            for ev in events:
-                if (wanted is not None and ev.channel not in wanted) or ev.channel not in SERVICES:
-                    continue
-                try:
-                    msg = SERVICES[ev.channel].msg_type.decode(ev.data)
-                except Exception:  # a corrupt event: count it, keep reading
-                    log.undecodable += 1
-                    continue
-                log.messages.setdefault(ev.channel, []).append(msg)
-                log.log_utimes.setdefault(ev.channel, []).append(ev.timestamp)
-        except (OSError, ValueError) as exc:
-            if not log.messages:
-                raise UserError(f"{path}: not an LCM event log ({exc})") from None
-        finally:
-            events.close()
+        log = cls(Path(path))
+
+        def undecodable(_: object) -> None:
+            log.undecodable += 1
+
+        for event, msg in iter_messages(path, channels, on_undecodable=undecodable):
+            log.messages.setdefault(event.channel, []).append(msg)
+            log.log_utimes.setdefault(event.channel, []).append(event.timestamp)
         return log
 
     def has(self, channel: str) -> bool:
@@ -64,25 +47,3 @@ class MissionLog:
     def last(self, channel: str) -> Any | None:
         msgs = self.messages.get(channel)
         return msgs[-1] if msgs else None
-
-
-def iter_events(path: str | Path) -> Iterator[lcm.Event]:
-    """The events of an LCM log in order, streamed; a file that is not a log (or has no
-    events) is the user's mistake, a truncated tail ends the stream quietly."""
-    path = Path(path)
-    try:
-        events = lcm.EventLog(str(path), "r")
-    except OSError as exc:
-        raise UserError(f"{path}: cannot open as an LCM log: {exc}") from None
-    read = 0
-    try:
-        for event in events:
-            read += 1
-            yield event
-    except (OSError, ValueError) as exc:
-        if read == 0:
-            raise UserError(f"{path}: not an LCM event log ({exc})") from None
-    finally:
-        events.close()
-    if read == 0:
-        raise UserError(f"{path}: no LCM events (empty, or not an LCM event log)")

@@ -27,7 +27,9 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from domain.errors import InputError
 from domain.scenario import Scenario
+from domain.stack import NODE, SIMULATED_NODES, names
 from runtime.lockstep import LockstepRuntime
 from runtime.node import Node, PeriodicTask
 from runtime.services import SERVICES, service
@@ -37,15 +39,14 @@ REFERENCE_DIR = REPO / "tests" / "replay"
 INPUTS_FILE = "inputs.json"
 
 #: The processes whose outputs are pinned; the sim is the source of every input.
-PROCESSES = ("perception", "planning", "control")
-PROCESSES_WITH_SIM = ("sim", *PROCESSES)
+PROCESSES = names(NODE)
 
 START = (-1, -1)  # the "task" of messages published in on_start and delivered before any task
 FLOAT_DIGITS = 7  # significant digits kept of a float (LCM floats are 32-bit: ~7.2 digits)
 
 
-class ReplayError(Exception):
-    """The replay cannot run or its references cannot be read."""
+class ReplayError(InputError):
+    """The replay cannot run or its references cannot be read (one line at the entry point)."""
 
 
 @dataclass(frozen=True)
@@ -144,11 +145,11 @@ def record(nodes: list[Node], duration_s: float) -> Recording:
 
 def record_case(case: ReplayCase = CASE) -> Recording:
     """The recording of `case`: the whole stack and the mission monitor, as apps.run_lockstep."""
-    from apps.stack import build_nodes
+    from domain.stack import build_nodes
     from evaluation.mission import MissionNode
 
     scenario = Scenario.load(case.scenario)
-    mission = MissionNode(scenario, peers=PROCESSES_WITH_SIM)
+    mission = MissionNode(scenario, peers=SIMULATED_NODES)
     return record([*build_nodes(scenario, case.seed), mission], case.duration_s)
 
 
@@ -425,7 +426,7 @@ def run_case(
     case: ReplayCase = CASE, processes: Iterable[str] = PROCESSES
 ) -> tuple[Recording, list[ProcessRun]]:
     """Record `case` and replay each process against it."""
-    from apps.stack import build_node
+    from domain.stack import build_node
 
     recording = record_case(case)
     scenario = Scenario.load(case.scenario)

@@ -43,12 +43,14 @@ from planning.local_mpc_paper import PaperLocalPlanner
 from planning.progress import ProgressMonitor, Recovery
 from planning.safe_plan import (
     STATUS_GOAL_REACHED,
+    STATUS_NAMES,
     STATUS_NO_PATH,
     STATUS_OK,
     STATUS_SAFE_STOP,
     STATUS_UNREACHABLE,
     LocalPlanResult,
     safe_stop_plan,
+    status_name,
 )
 from runtime.node import Node, NodeState
 
@@ -121,7 +123,7 @@ class PlanningNode(Node):
         self._last_plan_utime = 0
         self.plan_id = 0
         self.replans = 0
-        self.counts = {"ok": 0, "safe_stop": 0, "goal_reached": 0, "no_path": 0, "unreachable": 0}
+        self.counts = dict.fromkeys(STATUS_NAMES.values(), 0)
         self.solve_times: deque[float] = deque(maxlen=200)
         self.last_reason = ""
         self.progress = ProgressMonitor(cfg.progress)
@@ -262,7 +264,8 @@ class PlanningNode(Node):
 
     def _publish(self, plan: LocalPlanResult, utime: int) -> None:
         self.plan_id += 1
-        self.counts[("ok", "safe_stop", "goal_reached", "no_path", "unreachable")[plan.status]] += 1
+        name = status_name(plan.status)
+        self.counts[name] = self.counts.get(name, 0) + 1
         if plan.status != STATUS_OK:
             self.last_reason = plan.reason
         self.last_plan, self._last_plan_utime = plan, utime

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from domain.model import TAUT, ModelParams, step
+from domain.model import SLACK, TAUT, ModelParams, step
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from planning.config import SafePlanConfig
 
@@ -24,6 +24,20 @@ STATUS_SAFE_STOP = local_plan_lcmt.SAFE_STOP
 STATUS_GOAL_REACHED = local_plan_lcmt.GOAL_REACHED
 STATUS_NO_PATH = local_plan_lcmt.NO_PATH
 STATUS_UNREACHABLE = local_plan_lcmt.UNREACHABLE
+#: The name of each status, as planning's heartbeat counts it and the terminal shows it.
+STATUS_NAMES = {
+    STATUS_OK: "ok",
+    STATUS_SAFE_STOP: "safe_stop",
+    STATUS_GOAL_REACHED: "goal_reached",
+    STATUS_NO_PATH: "no_path",
+    STATUS_UNREACHABLE: "unreachable",
+}
+
+
+def status_name(status: int) -> str:
+    """The name of a `local_plan_lcmt.status`; an unknown code (a newer peer's) is named by its
+    number instead of failing."""
+    return STATUS_NAMES.get(status, f"status_{status}")
 
 
 @dataclass
@@ -89,7 +103,7 @@ def safe_stop_plan(
     n = len(inputs)
     times = np.arange(n + 1) * cfg.dt
     states = np.zeros((n + 1, 5))
-    modes = np.full(n + 1, mode_now if mode_now in (0, 1) else TAUT, dtype=np.int8)
+    modes = np.full(n + 1, mode_now if mode_now in (SLACK, TAUT) else TAUT, dtype=np.int8)
     forces = np.zeros(n + 1)
     q = None if q_now is None else np.asarray(q_now, dtype=float)
     if q is not None and np.isfinite(q).all():

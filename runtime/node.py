@@ -34,11 +34,11 @@ STATUS_RATE_HZ = 1.0
 class NodeState:
     """Values of `process_status_lcmt.state`."""
 
-    STARTING = 0
-    RUNNING = 1
-    DEGRADED = 2
-    ERROR = 3
-    STOPPING = 4
+    STARTING = process_status_lcmt.STARTING
+    RUNNING = process_status_lcmt.RUNNING
+    DEGRADED = process_status_lcmt.DEGRADED
+    ERROR = process_status_lcmt.ERROR
+    STOPPING = process_status_lcmt.STOPPING
     NAMES = ("starting", "running", "degraded", "error", "stopping")
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from domain.stack import names
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
@@ -40,11 +41,8 @@ class Service:
     publisher: str = ""
 
 
-#: Processes of the stack that publish a heartbeat on `status_<name>`; the last three are the
-#: real robot's sensor drivers (`drivers/`), started instead of the sim.
-PROCESS_NAMES = (
-    "sim", "perception", "planning", "control", "launcher", "rplidar", "camera", "gimbal_leash"
-)  # fmt: skip
+#: Processes of the stack that publish a heartbeat on `status_<name>`: all of the stack table.
+PROCESS_NAMES = names()
 
 _SERVICES = [
     # The robot (or the sim standing in for it).

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+from domain.model import SLACK, TAUT
 from domain.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
@@ -130,7 +131,7 @@ class SimNode(Node):
         msg.person_vx, msg.person_vy = w.person.velocity
         msg.leash_length = w.leash_distance
         msg.tension = w.tension
-        msg.mode = int(w.taut)
+        msg.mode = TAUT if w.taut else SLACK
         msg.robot_collisions = len(w.robot.collisions)
         msg.person_collisions = len(w.person_body.collisions)
         last = w.collisions[-1] if w.collisions else None

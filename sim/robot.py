@@ -3,7 +3,7 @@ mit-biomimetics/Cheetah-Software with `use_rc = 0`), plus what the real robot ad
 the drag of a taut leash and trotting-gait noise.
 
 Command path, once per 2 ms controller tick:
-  gamepad -> (vx, vy, omega) = (left[1], -left[0], -right[0]) -> 0.075 deadband ->
+  gamepad -> (vx, vy, omega) (domain.gamepad) -> 0.075 deadband ->
   clip to |vx| <= 3, |vy| <= 2, |omega| <= 2.5 -> two cascaded low-pass filters y += 0.1 (x - y).
 The MPC/WBIC then tracks the filtered command; we take the tracked body velocity as the filtered
 command reduced by the leash load (see `RobotConfig`) plus gait noise.
@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from domain.gamepad import velocity_from_gamepad, velocity_to_gamepad
+from domain.model import U
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from sim.config import RobotConfig
 from sim.randomness import RandomStream
@@ -36,20 +38,13 @@ class Command:
 
 
 def command_from_gamepad(msg: gamepad_lcmt) -> Command:
-    """The controller's mapping: forward = left[1], lateral = -left[0], yaw rate = -right[0]."""
-    return Command(
-        float(msg.leftStickAnalog[1]),
-        -float(msg.leftStickAnalog[0]),
-        -float(msg.rightStickAnalog[0]),
-    )
+    """What the controller reads from `msg` (domain.gamepad's mapping)."""
+    return Command(*velocity_from_gamepad(msg))
 
 
 def gamepad_from_command(cmd: Command) -> gamepad_lcmt:
-    """The inverse mapping (what a client such as control sends)."""
-    msg = gamepad_lcmt()
-    msg.leftStickAnalog = [-cmd.vy, cmd.vx]
-    msg.rightStickAnalog = [-cmd.omega, 0.0]
-    return msg
+    """The inverse (what a client such as the excitation sends), exactly."""
+    return velocity_to_gamepad(U(cmd.vx, cmd.vy, cmd.omega))
 
 
 def _deadband_clip(value: float, deadband: float, limit: float) -> float:

@@ -14,14 +14,11 @@ import pytest
 
 from apps.run_lockstep import run_mission
 from domain.scenario import Scenario
+from evaluation.mission import Outcome
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from tests.conftest import SCENARIOS
 
 pytestmark = pytest.mark.slow
-
-#: Measured with the wall clock for the record only (solve times, the run's own duration),
-#: and the run folder's own paths.
-NOT_OUTCOMES = ("local_solve_time_ms", "wall_time_s", "realtime_factor", "log", "plots")
 
 
 def _mission(tmp: Path) -> tuple[dict, list[bytes], list[bytes]]:
@@ -29,7 +26,7 @@ def _mission(tmp: Path) -> tuple[dict, list[bytes], list[bytes]]:
     tmp.mkdir()
     scenario = Scenario.load(SCENARIOS / "open_room")
     result = run_mission(scenario, 3, tmp)
-    metrics = {k: v for k, v in result.metrics.items() if k not in NOT_OUTCOMES}
+    metrics = result.outcomes()
     log = lcm.EventLog(str(tmp / "run.lcmlog"), "r")
     truth, plans = [], []
     for event in log:
@@ -54,7 +51,7 @@ def _strip_solve_time(plans: list[bytes]) -> list[bytes]:
 @pytest.mark.timeout(2400)
 def test_a_lockstep_mission_repeats_bit_for_bit_in_one_process_and_under_load(tmp_path):
     first = _mission(tmp_path / "a")
-    assert first[0]["outcome"] == "success"
+    assert first[0]["outcome"] == Outcome.SUCCESS
     second = _mission(tmp_path / "b")
     # Two busy processes beside the run: the load a CI machine may have.
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]

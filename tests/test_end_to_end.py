@@ -14,10 +14,15 @@ import lcm
 import numpy as np
 import pytest
 
+from domain.model import TAUT
 from domain.scenario import Scenario
+from evaluation.mission import Outcome
 from evaluation.mission_log import MissionLog
 from evaluation.mission_metrics import STILL_SPEED
+from lcmtypes.global_path_lcmt import global_path_lcmt
+from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from runtime.lcm_tools import lcm_tool
+from runtime.node import NodeState
 from runtime.services import SERVICES
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
@@ -74,7 +79,7 @@ def _processes_using(url: str) -> list[str]:
 
 def test_launch_guides_to_the_goal_and_leaves_a_log(launched_run):
     metrics = json.loads((launched_run / "metrics.json").read_text())
-    assert metrics["outcome"] == "success" and metrics["success"]
+    assert metrics["outcome"] == Outcome.SUCCESS and metrics["success"]
     assert metrics["robot_collisions"] == 0 and metrics["person_collisions"] == 0
     for name in ("trajectories.png", "tension_speed.png", "run.lcmlog"):
         assert (launched_run / name).stat().st_size > 1000
@@ -83,7 +88,7 @@ def test_launch_guides_to_the_goal_and_leaves_a_log(launched_run):
     # every process said goodbye: the last heartbeat of each is "stopping"
     for name in ("sim", "perception", "planning", "control"):
         statuses = MissionLog.load(launched_run / "run.lcmlog", channels=[f"status_{name}"])
-        assert statuses.messages[f"status_{name}"][-1].state == 4, name
+        assert statuses.messages[f"status_{name}"][-1].state == NodeState.STOPPING, name
 
 
 def _replay_process(module: str, scenario: Path, url: str) -> subprocess.Popen:
@@ -137,7 +142,7 @@ def test_replay_into_a_fresh_perception_process(launched_run):
     poses = [
         p
         for p in got["robot_pose"]
-        if p.status == 0 and gt["t"][0] <= p.utime * 1e-6 <= gt["t"][-1]
+        if p.status == local_plan_lcmt.OK and gt["t"][0] <= p.utime * 1e-6 <= gt["t"][-1]
     ]
     assert len(poses) > 50
     t = np.array([p.utime for p in poses]) * 1e-6
@@ -183,7 +188,7 @@ def _write_planning_inputs(path: Path, scenario: Scenario) -> None:
         hs = hybrid_state_lcmt()
         hs.utime = utime
         hs.x, hs.y, hs.theta, hs.phi, hs.l = (float(v) for v in q)
-        hs.mode, hs.tension, hs.valid = 1, 20.0, True
+        hs.mode, hs.tension, hs.valid = TAUT, 20.0, True
         log.write_event(utime, "hybrid_state", hs.encode())
     log.close()
 
@@ -205,14 +210,14 @@ def test_replay_into_a_fresh_planning_process_needs_no_sim(tmp_path):
     finally:
         node.terminate()
         node.wait(10)
-    plans = [p for p in got["local_plan"] if p.status == 0]
+    plans = [p for p in got["local_plan"] if p.status == local_plan_lcmt.OK]
     assert len(plans) >= 15  # 10 Hz over most of the 3 s
     q0 = scenario.initial_q()
     for p in plans:
         assert abs(p.x[0] - q0[0]) < 1e-3 and abs(p.y[0] - q0[1]) < 1e-3  # starts at the state
         assert p.x[-1] > p.x[0] + 0.3  # heads for the goal, which lies straight ahead in +x
         assert max(abs(v) for v in p.vx) <= scenario.model.max_speed + 1e-6
-    path = [g for g in got["global_path"] if g.status == 0]
+    path = [g for g in got["global_path"] if g.status == global_path_lcmt.OK]
     assert path and path[-1].num_points > 2
 
 
@@ -226,7 +231,7 @@ def test_lockstep_mission_through_the_paper_doorway(tmp_path):
     )  # fmt: skip
     run_dir = Path(proc.stdout.strip().splitlines()[-1])
     m = json.loads((run_dir / "metrics.json").read_text())
-    assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
+    assert proc.returncode == 0 and m["outcome"] == Outcome.SUCCESS, proc.stdout[-1500:]
     assert m["robot_collisions"] == 0 and m["person_collisions"] == 0
     assert len(m["slack_episodes"]) >= 1
     # one slack phase happens at the narrow second doorway (x in 13.8..14.8)

@@ -10,6 +10,7 @@ import pytest
 
 from bench.fault_processes import run_process_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
+from evaluation.mission import Outcome
 from sim.config import RobotConfig
 from tests.conftest import private_lcm_url
 
@@ -41,7 +42,7 @@ def test_a_killed_process_is_restarted_and_the_mission_completes(killed):
         assert f"{process}: {kind}" in row["faults_recorded"], row
     assert "launcher: resumed" in row["faults_recorded"], row
     assert any(f"{process}: crashed" in s for s in row["status_seen"]), row["status_seen"]
-    assert row["outcome"] == "success", row
+    assert row["outcome"] == Outcome.SUCCESS, row
 
 
 @pytest.mark.xfail(
@@ -64,7 +65,7 @@ def test_a_hung_control_lets_the_robots_watchdog_stop_it(tmp_path):
 def test_a_second_stack_on_the_same_url_is_refused_and_the_first_completes(tmp_path):
     row = _run("two_stacks_one_url", tmp_path)
     assert row["second_stack_exit"] == 2, row
-    assert row["outcome"] == "success", row
+    assert row["outcome"] == Outcome.SUCCESS, row
 
 
 def test_ctrl_c_twice_while_stopping_still_ends_every_process_with_a_complete_log(tmp_path):

@@ -11,6 +11,7 @@ from bench.fault_lockstep import GARBAGE_KINDS, Fault, run_lockstep_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from control.config import ControlConfig
 from domain.scenario import Scenario
+from evaluation.mission import Outcome
 from sim.config import RobotConfig
 
 pytestmark = pytest.mark.slow
@@ -87,5 +88,5 @@ def test_an_impossible_goal_stops_the_robot_and_says_why(name, why, tmp_path):
     """A new goal that cannot be reached ends the mission as unreachable, with the reason."""
     row = _run(name, tmp_path)
     assert row["stop_latency_s"] is not None, row
-    assert row["outcome"] == "unreachable", row
+    assert row["outcome"] == Outcome.UNREACHABLE, row
     assert "goal unreachable" in row["outcome_reason"] and why in row["outcome_reason"], row

@@ -13,7 +13,7 @@ from lcmtypes.global_path_lcmt import global_path_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from runtime.lockstep import LockstepRuntime
-from runtime.node import Node
+from runtime.node import Node, NodeState
 from runtime.process import ProcessRuntime
 from tests.conftest import ROOT
 from tests.echo_nodes import Echoer, Pinger
@@ -48,7 +48,7 @@ def test_two_processes_exchange_messages_over_lcm(test_lcm_url):
     assert len(echoes) >= 30
     assert echoes == sorted(echoes) and len(set(echoes)) == len(echoes)
     final = statuses[-1]
-    assert final.name == "planning" and final.state == 4  # "stopping", sent on shutdown
+    assert final.name == "planning" and final.state == NodeState.STOPPING  # sent on shutdown
     assert final.decode_errors == 1  # the garbage was counted, and the process lived on
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from apps.processes import PROCESSES, LaunchOptions
-from domain.model import ModelParams
+from domain.model import SLACK, TAUT, ModelParams
 from domain.occupancy_map import OccupancyGrid
 from evaluation.mission_log import MissionLog
 from evaluation.run_folder import write_report
@@ -68,7 +68,7 @@ def _write_fake_run(path, grid: OccupancyGrid) -> None:
         gt.person_x = 1.0 + 0.5 * min(t, 8.0) + 0.5 * max(t - 10.0, 0.0)
         gt.person_y = 2.0
         gt.person_vx = 0.0 if slack else 0.5
-        gt.mode = 0 if slack else 1
+        gt.mode = SLACK if slack else TAUT
         gt.tension = 2.0 if slack else 70.0
         log.write_event(gt.utime, "sim_ground_truth", gt.encode())
     log.close()

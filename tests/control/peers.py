@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from control.config import ControlConfig
 from control.node import ControlNode
-from domain.model import ModelParams
+from domain.model import TAUT, ModelParams
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
@@ -41,7 +41,7 @@ def make_plan(
     msg.t = [float(v) for v in t]
     msg.x = msg.y = msg.theta = msg.phi = [0.0] * n
     msg.l = [1.2] * n
-    msg.mode = list(mode) if mode is not None else [1] * n
+    msg.mode = list(mode) if mode is not None else [TAUT] * n
     msg.force = [20.0] * n
     msg.vx = [float(v) for v in vx]
     msg.vy = [float(v) for v in vy] if vy is not None else [0.0] * n
@@ -77,7 +77,7 @@ class Peers(Node):
             msg = hybrid_state_lcmt()
             msg.utime = self.now_utime()
             msg.l = 1.2
-            msg.mode = 1
+            msg.mode = TAUT
             msg.tension = self.tension
             msg.valid = self.state_valid
             self.publish("hybrid_state", msg)

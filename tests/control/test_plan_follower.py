@@ -8,7 +8,7 @@ import numpy as np
 
 from control.config import ControlConfig
 from control.plan_follower import AccelLimiter, Plan
-from domain.model import U
+from domain.model import SLACK, TAUT, U
 from tests.control.peers import Rig, make_plan
 
 T = [0.0, 0.5, 1.0, 1.5, 2.0]
@@ -35,7 +35,7 @@ def test_input_between_knots_holds_the_earlier_knot():
         for frac in (0.01, 0.5, 0.99):
             s = plan.sample(START + round((T[k] + frac * (T[k + 1] - T[k])) * 1e6))
             assert s is not None and s.knot == k and s.u.vx == VX[k]
-            assert s.mode == [1, 1, 0, 0][k]
+            assert s.mode == [TAUT, TAUT, SLACK, SLACK][k]
 
 
 def test_no_input_once_the_horizon_has_passed():

@@ -16,6 +16,7 @@ from control.safety import Override
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
+from runtime.node import NodeState
 from tests.conftest import ROOT, SCENARIOS
 
 
@@ -51,4 +52,4 @@ def test_process_publishes_interface_at_100_hz_and_stops_on_sigterm(test_lcm_url
     assert 9.0 <= float(np.median(periods_ms)) <= 11.0
     assert all(from_gamepad(p) == (0.0, 0.0, 0.0) for p in pads)  # no plan: a live zero
     assert len(pads) == len(commands)  # each tick sends both, and so does the last zero
-    assert statuses[-1].state == 4 and statuses[-1].name == "control"
+    assert statuses[-1].state == NodeState.STOPPING and statuses[-1].name == "control"

@@ -210,7 +210,7 @@ def test_stopping_control_sends_a_last_zero():
     rig = _cruising_rig()
     rig.rt.stop()
     assert _is_zero(rig.gamepads[-1]) and rig.last.override_code == Override.SHUTDOWN
-    assert rig.statuses[-1].state == 4  # "stopping"
+    assert rig.statuses[-1].state == NodeState.STOPPING
 
 
 def test_status_reports_tick_period_and_plan_latency():

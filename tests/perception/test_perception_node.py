@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from domain.model import TAUT
+from domain.model import SLACK, TAUT
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
 from lcmtypes.depth_image_lcmt import depth_image_lcmt
@@ -254,7 +254,7 @@ def test_garbage_is_survived_flagged_and_makes_the_output_invalid(run):
     world.tension_on = False
     rt.run_for(0.3)
     last = rec.last("hybrid_state")
-    assert not last.valid and last.mode == 0 and last.tension_age > 0.1
+    assert not last.valid and last.mode == SLACK and last.tension_age > 0.1
     assert all(math.isfinite(v) for v in (last.x, last.phi, last.l, last.tension))
     world.tension_on = True
     rt.run_for(0.5)

@@ -15,7 +15,7 @@ import yaml
 
 from apps import run_lockstep
 from domain.scenario import Scenario
-from evaluation.mission import MissionNode
+from evaluation.mission import MissionNode, Outcome
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from tests.conftest import ROOT, SCENARIOS, private_lcm_url
 
@@ -52,7 +52,7 @@ def test_an_unreachable_goal_ends_the_mission_within_a_second(where, base, goal,
     scenario = variant(tmp_path, base, goal={**goal, "tolerance": 0.5}, timeout_s=20.0)
     code, lines, m = lockstep(scenario, tmp_path, capsys)
     assert code == 1
-    assert m["outcome"] == "unreachable", (where, m["outcome"], m["outcome_reason"])
+    assert m["outcome"] == Outcome.UNREACHABLE, (where, m["outcome"], m["outcome_reason"])
     assert m["outcome_reason"].startswith("goal unreachable: ")
     assert m["duration_s"] <= 1.0  # mission time, from the first ground truth to the end
     assert m["planning_unreachable"] == m["outcome_reason"]  # the planning heartbeat
@@ -64,7 +64,7 @@ def test_a_relaxed_heading_is_said_in_the_terminal(tmp_path, capsys):
     _code, lines, m = lockstep(variant(tmp_path, base, timeout_s=2.0), tmp_path, capsys)
     said = [line for line in lines if line.startswith("planning: heading 1.57 infeasible")]
     assert said and m["plan_note"] == said[0].removeprefix("planning: ")
-    assert m["outcome"] == "timeout"  # 2 s: only the start of the mission was wanted
+    assert m["outcome"] == Outcome.TIMEOUT  # 2 s: only the start of the mission was wanted
 
 
 @pytest.mark.parametrize("app", ["apps.run_lockstep", "apps.launch"])
@@ -118,7 +118,7 @@ def test_doorway_and_junction_missions_reach_the_goal_in_time(scenario, tmp_path
     )  # fmt: skip
     run_dir = Path(proc.stdout.strip().splitlines()[-1])
     m = json.loads((run_dir / "metrics.json").read_text())
-    assert proc.returncode == 0 and m["outcome"] == "success", proc.stdout[-1500:]
+    assert proc.returncode == 0 and m["outcome"] == Outcome.SUCCESS, proc.stdout[-1500:]
     # within 1.5x the first feasible plan's own estimate (GlobalPath.time_estimate_s)
     assert m["plan_time_estimate_s"] > 0
     assert m["time_to_goal_over_estimate"] <= 1.5, (m["time_to_goal_s"], m["recoveries"])

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from domain.model import TAUT, Q, person_position, step
+from domain.model import SLACK, TAUT, Q, person_position, step
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Goal, Scenario
 from evaluation.mission import goal_message
@@ -24,7 +24,7 @@ from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from planning.node import PlanningNode
 from runtime.lockstep import LockstepRuntime
-from runtime.node import Node
+from runtime.node import Node, NodeState
 from tests.conftest import SCENARIOS
 
 DT = 0.02  # the feeder's hybrid_state period [s]
@@ -121,16 +121,16 @@ def test_local_plans_at_10_hz_follow_the_contract(guided):
     assert 29 <= len(guiding) <= 32  # 10 Hz for 3 s (t = 0 ... 3.0)
     ids = [p.plan_id for p in plans]
     assert ids == sorted(ids) and len(set(ids)) == len(ids)
-    ok = [p for p in guiding if p.status == 0]
+    ok = [p for p in guiding if p.status == local_plan_lcmt.OK]
     assert len(ok) >= 0.9 * len(guiding[1:])  # the first tick may precede the first state
     for p in ok:
         assert p.utime in states  # the plan starts from a published hybrid state
         assert p.num_knots > 2 and p.t[0] == 0.0 and np.all(np.diff(p.t) > 0)
         assert p.solver and p.iterations >= 0 and np.isfinite(p.cost) and p.solve_time_ms > 0
-        assert set(p.mode) <= {0, 1}
+        assert set(p.mode) <= {SLACK, TAUT}
         assert np.isfinite(np.array([p.x, p.y, p.vx, p.force])).all()
     assert x_guided > 4.5  # the robot was led forward along the corridor
-    assert paths and paths[0].status == 0 and paths[0].num_points > 10
+    assert paths and paths[0].status == global_path_lcmt.OK and paths[0].num_points > 10
 
 
 def test_stale_state_gives_a_safe_stop_plan(guided):
@@ -138,24 +138,24 @@ def test_stale_state_gives_a_safe_stop_plan(guided):
     late = plans[n_guided:]
     stale = [p for p in late if "stale" in p.reason]
     assert len(stale) >= 6  # after 0.3 s of silence, every plan
-    assert all(p.status == 1 for p in stale)
+    assert all(p.status == local_plan_lcmt.SAFE_STOP for p in stale)
     last = stale[-1]
     speeds = np.hypot(last.vx, last.vy)
     assert np.all(np.diff(speeds) <= 1e-6) and speeds[-1] == 0.0  # decelerating to a stop
     detail = json.loads(status[-1].detail)
     assert detail["safe_stop"] >= 6 and "stale" in detail["last_reason"]
-    assert status[-1].state == 2  # degraded
+    assert status[-1].state == NodeState.DEGRADED
 
 
 def test_goal_reached_and_nan_state():
     # The person starts at (2.8, 4.7): a goal there is reached at once.
     rt, feeder, _node, plans, _, _, _ = run((2.9, 4.7))
     rt.run_for(0.5)
-    reached = [p for p in plans if p.status == 2]
+    reached = [p for p in plans if p.status == local_plan_lcmt.GOAL_REACHED]
     assert reached and all(np.all(np.array(p.vx) == 0.0) for p in reached)
     feeder.nan = True
     rt.run_for(0.3)
-    assert plans[-1].status == 1 and "non-finite" in plans[-1].reason
+    assert plans[-1].status == local_plan_lcmt.SAFE_STOP and "non-finite" in plans[-1].reason
 
 
 def test_straying_from_the_path_replans_it():
@@ -167,7 +167,7 @@ def test_straying_from_the_path_replans_it():
     assert node.replans == 1  # within replan_distance (0.8 m): keep the path
     feeder.q[:2] = (5.0, 6.5)  # 1.4 m off: replan from here
     rt.run_for(0.3)
-    assert node.replans == 2 and paths[-1].status == 0
+    assert node.replans == 2 and paths[-1].status == global_path_lcmt.OK
     assert abs(paths[-1].x[0] - 5.0) < 0.2 and abs(paths[-1].y[0] - 6.5) < 0.2
 
 
@@ -186,7 +186,7 @@ def test_a_goal_without_heading_is_planned_to_any_heading_without_a_note():
     rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=None)
     rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
     assert node.goal is not None and node.goal.theta is None
-    assert paths[-1].status == 0, paths[-1].reason
+    assert paths[-1].status == global_path_lcmt.OK, paths[-1].reason
     assert math.dist(person_end(paths[-1]), BY_WALL_GOAL) < 0.05  # the person ends at the goal
     assert json.loads(status[-1].detail)["plan_note"] == ""
 
@@ -195,7 +195,7 @@ def test_an_infeasible_heading_is_relaxed_and_the_heartbeat_says_so():
     rt, _feeder, node, _plans, paths, status, _ = run(BY_WALL_GOAL, scenario=BY_WALL, theta=1.5708)
     rt.run_for(1.15)  # the heartbeat at 1 s comes before the plan tick at 1 s
     assert node.goal is not None and node.goal.theta == pytest.approx(1.5708)
-    assert paths[-1].status == 0, paths[-1].reason
+    assert paths[-1].status == global_path_lcmt.OK, paths[-1].reason
     assert math.dist(person_end(paths[-1]), BY_WALL_GOAL) < 0.05
     note = json.loads(status[-1].detail)["plan_note"]
     assert note.startswith("heading 1.57 infeasible: planned to heading"), note
@@ -222,7 +222,7 @@ def test_an_unreachable_goal_is_said_at_once_and_not_retried(where, scenario, go
     assert all(p.status == local_plan_lcmt.UNREACHABLE for p in plans[-30:])
     assert all(np.all(np.array(p.vx) == 0.0) for p in plans[-30:])  # standing still
     detail = json.loads(status[-1].detail)
-    assert detail["unreachable"] == first.reason and status[-1].state == 2  # degraded
+    assert detail["unreachable"] == first.reason and status[-1].state == NodeState.DEGRADED
 
 
 # --- no stalls --------------------------------------------------------------------------------
@@ -240,7 +240,7 @@ def test_a_stalled_pair_is_recovered_and_every_recovery_is_counted(tmp_path):
     assert "advanced 0.00 m along the plan in 10 s" in node.recoveries[0].reason
     rt.run_for(11.0)  # the next 10 s window starts at the first tick on the new plan
     assert [r.kind for r in node.recoveries] == ["replan", "avoid"] and node.replans == 3
-    assert len(node.avoid) == 1 and paths[-1].status == 0
+    assert len(node.avoid) == 1 and paths[-1].status == global_path_lcmt.OK
     ax, ay, ar = node.avoid[0]
     xh, yh = person_position(Q(*feeder.q))
     assert ar == 0.5 and 0.95 <= math.hypot(ax - xh, ay - yh) <= 1.05  # 1 m ahead on the plan

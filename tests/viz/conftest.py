@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from apps.stack import build_nodes
 from domain.scenario import Scenario
+from domain.stack import SIMULATED_NODES, build_nodes
 from evaluation.mission import MissionNode
 from runtime.lockstep import LockstepRuntime
 from runtime.services import SERVICES
@@ -19,7 +19,7 @@ SHORT_RUN_S = 6.0  # simulated: the goal goes out, plans follow, the pair starts
 
 def record_short_run(path: Path, seconds: float = SHORT_RUN_S) -> Path:
     scenario = Scenario.load(SCENARIOS / "open_room" / "scenario.yaml")
-    mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+    mission = MissionNode(scenario, peers=SIMULATED_NODES)
     rt = LockstepRuntime([*build_nodes(scenario, scenario.seed), mission], record=True)
     rt.run_for(seconds)
     rt.stop()

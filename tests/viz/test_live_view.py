@@ -13,11 +13,11 @@ import cv2
 import numpy as np
 import pytest
 
-from apps.stack import build_nodes
 from apps.view import forward_lockstep, start_view_process, stop_view_process, viewer_available
 from domain.model import ModelParams
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
+from domain.stack import SIMULATED_NODES, build_nodes
 from evaluation.mission import MissionNode
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from runtime.lockstep import LockstepRuntime
@@ -79,7 +79,7 @@ def test_the_page_shows_the_map_and_the_robot_during_a_lockstep_run(tmp_path):
     try:
         with Chromium(tmp_path / "profile") as browser:
             browser.open(url)  # the page loads while the mission runs
-            mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+            mission = MissionNode(scenario, peers=SIMULATED_NODES)
             rt = LockstepRuntime([*build_nodes(scenario, scenario.seed), mission])
             last: dict[str, hybrid_state_lcmt] = {}
             rt.listen("hybrid_state", lambda _, d: last.update(q=hybrid_state_lcmt.decode(d)))
