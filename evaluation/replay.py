@@ -219,14 +219,15 @@ def replay(recording: Recording, process: str, node: Node) -> list[tuple[int, st
 
 
 def inputs_of(recording: Recording, process: str, node: Node) -> dict[str, dict]:
-    """Count and SHA-256 of each channel `process` reads, in the recording."""
+    """Count and SHA-256 of each channel `process` reads, in the recording, over the compared
+    form of the messages (a wall-clock field such as a plan's solve time is left out)."""
     subscribed = {sub.channel for sub in node.subscriptions}
     digests: dict[str, Any] = {}
-    for _, _, channel, data in recording.messages:
+    for utime, _, channel, data in recording.messages:
         if channel in subscribed and service(channel).publisher != process:
             digests.setdefault(channel, [0, hashlib.sha256()])
             digests[channel][0] += 1
-            digests[channel][1].update(data)
+            digests[channel][1].update(json.dumps(_row(utime, channel, data)).encode())
     return {ch: {"count": n, "sha256": h.hexdigest()} for ch, (n, h) in sorted(digests.items())}
 
 
@@ -262,10 +263,13 @@ def tabulate(outputs: Iterable[tuple[int, str, bytes]]) -> Table:
     """Decoded outputs as rows of compared values, per channel (receive time first)."""
     table: Table = {}
     for utime, channel, data in outputs:
-        msg = service(channel).msg_type.decode(data)
-        row = [utime, *(_value(channel, n, getattr(msg, n)) for n in columns(channel))]
-        table.setdefault(channel, []).append(row)
+        table.setdefault(channel, []).append(_row(utime, channel, data))
     return table
+
+
+def _row(utime: int, channel: str, data: bytes) -> list[Any]:
+    msg = service(channel).msg_type.decode(data)
+    return [utime, *(_value(channel, n, getattr(msg, n)) for n in columns(channel))]
 
 
 def write_table(directory: Path, table: Table, inputs: dict[str, dict]) -> None:
@@ -328,11 +332,12 @@ class ProcessDiff:
 
     def summary(self) -> list[str]:
         """Readable lines: per channel and field, what changed."""
+        inputs = ", ".join(self.inputs_changed)
         if self.ok:
-            return [f"{self.process}: unchanged"]
+            return [f"{self.process}: unchanged" + (f" (inputs {inputs} did)" if inputs else "")]
         out = [f"{self.process}: CHANGED"]
-        if self.inputs_changed:
-            out.append(f"  its inputs changed too: {', '.join(self.inputs_changed)} (upstream)")
+        if inputs:
+            out.append(f"  its inputs changed too: {inputs} (upstream)")
         for channel, cd in self.channels.items():
             count = f"{cd.ref_count} -> {cd.new_count} messages"
             out.append(f"  {channel}: {count}" + (f"; {cd.header}" if cd.header else ""))

@@ -35,6 +35,7 @@ def test_every_process_matches_its_reference(replayed):
     diffs = check(runs)
     lines = [line for d in diffs for line in d.summary()]
     assert all(d.ok for d in diffs), "\n".join(["behaviour changed (`make replay-update`)", *lines])
+    assert not any(d.inputs_changed for d in diffs)  # the sim, too, feeds what it fed
 
 
 def test_a_process_alone_reproduces_its_outputs_in_the_full_run(replayed):
