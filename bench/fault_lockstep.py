@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from apps.stack import build_nodes
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Goal, Scenario
+from domain.stack import SIMULATED_NODES, build_nodes
 from evaluation.mission import MissionNode
 from evaluation.mission_log import MissionLog
 from evaluation.run_folder import LOG_NAME, write_report
@@ -249,7 +249,7 @@ class LockstepFaultRun:
     def __init__(self, scenario: Scenario, seed: int) -> None:
         self.scenario, self.seed = scenario, seed
         self.nodes = build_nodes(scenario, seed)
-        self.mission = MissionNode(scenario, peers=("sim", "perception", "planning", "control"))
+        self.mission = MissionNode(scenario, peers=SIMULATED_NODES)
         ref: list[TamperingRuntime] = []
         self.injector = Injector(ref)
         self.rt = TamperingRuntime(

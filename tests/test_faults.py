@@ -14,6 +14,7 @@ from bench.fault_lockstep import GARBAGE_KINDS, Fault, LockstepFaultRun, run_loc
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from control.config import ControlConfig
 from domain.scenario import Scenario
+from evaluation.mission import Outcome
 from evaluation.mission_log import MissionLog
 from perception.config import PerceptionConfig
 from sim.config import RobotConfig, SimConfig
@@ -136,7 +137,7 @@ def test_an_impossible_goal_stops_the_robot_and_says_why(name, why, tmp_path, pr
     """A new goal that cannot be reached ends the mission as unreachable, with the reason."""
     row = _run(name, tmp_path, prefix)
     assert row["stop_latency_s"] is not None, row
-    assert row["outcome"] == "unreachable", row
+    assert row["outcome"] == Outcome.UNREACHABLE, row
     assert "goal unreachable" in row["outcome_reason"] and why in row["outcome_reason"], row
 
 
