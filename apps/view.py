@@ -28,9 +28,9 @@ import lcm
 from domain.model import ModelParams
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
-from evaluation.lcm_log import iter_events
 from evaluation.run_folder import log_path_of
 from runtime.cli import UserError, parser, run_main
+from runtime.lcm_log import iter_events
 from runtime.lcm_tools import DEFAULT_LCM_URL, with_receive_buffer
 from runtime.lockstep import LockstepRuntime
 from runtime.services import SERVICES

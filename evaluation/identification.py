@@ -31,8 +31,8 @@ from scipy import optimize
 from domain.errors import InputError
 from domain.gamepad import velocity_from_gamepad
 from domain.model import TAUT, ModelParams, Q, U, leash_speed, person_position, taut_rates
-from evaluation.lcm_log import iter_messages
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.lcm_log import iter_messages
 
 
 class IdentificationError(InputError):

@@ -1,5 +1,5 @@
 """Reading an LCM event log of a run into per-channel time series (for metrics, plots, replay
-checks), with the one log reader and its error policy (`evaluation.lcm_log`); an undecodable
+checks), with the one log reader and its error policy (`runtime.lcm_log`); an undecodable
 event is counted, never fatal."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.lcm_log import iter_messages
+from runtime.lcm_log import iter_messages
 
 
 @dataclass

@@ -19,16 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from domain.errors import InputError
 from domain.se2 import compose, inverse
+from runtime.lcm_log import LogError  # one error for any unreadable log
 
 # Intel/Freiburg logs write 81.83 (SICK's "no return"); anything this far is not a wall.
 NO_RETURN_RANGE = 80.0  # [m]
-
-
-class LogError(InputError):
-    """A log or relations file that cannot be read as one (the entry points report it as one
-    line)."""
 
 
 @dataclass(frozen=True)

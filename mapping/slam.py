@@ -39,6 +39,7 @@ from domain.occupancy_map import OccupancyGrid
 from domain.se2 import compose, inverse, relative, wrap_angle
 from mapping.pose_graph import PoseGraph
 from perception.scan_matching import LikelihoodField, MatchResult, scan_to_points
+from runtime.lcm_log import iter_messages
 
 Pose = tuple[float, float, float]
 
@@ -170,36 +171,17 @@ def records_from_lcm_log(
     """Scans of an LCM log (`lidar_scan`) with the `state_estimator` odometry interpolated at
     each scan; both timed by the log's event timestamps (one clock). A run of the stack has the
     guided person behind the robot (see `records_from_ranges`)."""
-    import lcm
-
-    from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
-    from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
-
     path = Path(path)
     if not path.is_file():
         raise MappingError(f"{path}: no such file")
     scans, odom_t, odom_p = [], [], []
-    try:
-        log = lcm.EventLog(str(path), "r")
-    except OSError as exc:
-        raise MappingError(f"{path}: not an LCM log: {exc}") from None
-    try:
-        for ev in log:
-            try:
-                if ev.channel == "lidar_scan":
-                    m = lidar_scan_lcmt.decode(ev.data)
-                    if m.valid and m.num_ranges > 1:
-                        scans.append((ev.timestamp, m))
-                elif ev.channel == "state_estimator":
-                    m = state_estimator_lcmt.decode(ev.data)
-                    odom_t.append(ev.timestamp)
-                    odom_p.append((m.p[0], m.p[1], m.rpy[2]))
-            except ValueError:
-                continue  # a message of another type on that channel: not ours
-    except OSError as exc:
-        raise MappingError(f"{path}: not an LCM log: {exc}") from None
-    finally:
-        log.close()
+    for ev, m in iter_messages(path, ("lidar_scan", "state_estimator")):
+        if ev.channel == "lidar_scan":
+            if m.valid and m.num_ranges > 1:
+                scans.append((ev.timestamp, m))
+        else:
+            odom_t.append(ev.timestamp)
+            odom_p.append((m.p[0], m.p[1], m.rpy[2]))
     if not scans or not odom_t:
         raise MappingError(f"{path}: needs lidar_scan and state_estimator messages")
     ot = np.asarray(odom_t, dtype=np.float64)

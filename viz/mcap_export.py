@@ -38,7 +38,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from domain.model import ModelParams
-from evaluation.lcm_log import iter_events
+from runtime.lcm_log import iter_events
 from runtime.services import SERVICES
 from viz import foxglove_schemas as fx
 from viz import scene

@@ -7,7 +7,7 @@ from collections import Counter
 
 import pytest
 
-from evaluation.lcm_log import iter_events
+from runtime.lcm_log import iter_events
 from runtime.services import SERVICES
 from viz.scene import DRAWN_CHANNELS, MIN_INTERVAL_S
 
