@@ -30,11 +30,22 @@ class DetectionConfig:
     valley_ratio: float = 0.75  # peaks with no dip below this fraction between them: one object
     min_area: float = 0.25  # visible surface of a person, ~1/3 of a 0.45 x 1.7 m back [m^2]
     min_top: float = 1.0  # lowest person top (unless cut by the image's top edge) [m]
-    min_cut_top: float = 0.6  # lowest visible top of a person cut by the image's top edge [m]
+    min_cut_top: float = 0.5  # lowest visible top of a person cut by the image's top edge [m]
+    min_cut_width: float = 0.1  # a cut person shows at least this width per height (a leg) [m]
+    min_cut_area: float = 0.04  # ... and at least this visible surface [m^2]
+    occluder_margin: float = 0.2  # a surface this much nearer beside a body hides part of it [m]
     max_top: float = 2.3  # tallest person [m]
     max_bottom: float = 0.5  # a person stands on the floor: lowest point below this [m]
     max_width: float = 1.0  # widest footprint of one person (arms out) [m]
     max_group_extent: float = 3.0  # a connected footprint longer than this is a wall [m]
+    # Flat vertical surfaces are not people: a plane (or two at a corner) at least this wide,
+    # within this tolerance of the surface averaged in cells of plane_cell, is rejected.
+    min_plane_width: float = 0.2  # [m]; a leg (0.12-0.15 m) is never judged flat
+    min_corner_face: float = 0.3  # [m]; half a body's visible arc is <= 0.25 m and near flat
+    plane_tolerance: float = 0.01  # a body's curvature leaves >= 0.22 r, 1.5 cm for a leg [m]
+    plane_cell: float = 0.05  # [m]
+    max_plane_tilt: float = 0.26  # a plane whose normal is within this of horizontal [rad]
+    depth_noise: float = 0.002  # sensor depth noise std / z^2 (D435, Kinect ~0.0015) [1/m]
     depth_bias: float = 0.177  # axis behind the visible centroid: pi/4 r, cylinder r 0.225 [m]
     map_clearance: float = 0.15  # the node drops points this close to mapped walls [m]
 

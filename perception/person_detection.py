@@ -14,10 +14,18 @@ Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few m
    `max_group_extent` are walls. A component holding several surface peaks separated by a
    valley (people side by side, shoulder to shoulder) is split among its peaks (Voronoi on the
    grid); peaks joined by a ridge without a valley (a wall, a corner) stay one object.
-5. Keep person-like pieces: visible surface, top height (a top cut by the image's upper edge
-   only bounds the height from below), a bottom near the floor, a footprint no wider than a
-   person. The position is the surface centroid pushed `depth_bias` away from the camera, since
-   the camera sees the front of the body, not its axis.
+5. Keep person-like pieces: visible surface, top height, a bottom near the floor, a footprint
+   no wider than a person. A piece touching an image edge, or beside a nearer surface that
+   hides part of it, is cut (`Detection.cut`, CUT_* bits). A cut only bounds what lies beyond:
+   a cut top bounds the height from below, a cut bottom hides the feet, and a cut piece needs
+   only a person's width of surface over the height it shows (the guide's low camera sees legs
+   and hips at 0.4-1.5 m, cut by the top).
+6. Reject flat vertical surfaces (doors, cabinets, partitions): a person's visible surface is
+   curved. The piece's points are averaged in cells over the surface (which removes the depth
+   noise), and a vertical plane fitted to the cell means (or two, meeting at a corner, as on a
+   cabinet seen obliquely) explains them to within `plane_tolerance` plus the remaining noise.
+   The position is the surface centroid pushed `depth_bias` away from the camera, since the
+   camera sees the front of the body, not its axis.
 
 Bad frames (wrong size, non-finite values, nothing valid, undecodable PNG) give an empty result
 with a `status` saying why; nothing here raises on data.
@@ -29,6 +37,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -44,6 +53,22 @@ STATUS_SIZE = "frame size does not match the intrinsics"
 STATUS_NONFINITE = "non-finite depth values"
 STATUS_DECODE = "undecodable image"
 STATUS_TYPE = "not a 2-D depth array"
+
+# Image edges that cut a detection (bits of `Detection.cut`); the image's left is column 0.
+# CUT_OCCLUDED: a nearer surface beside the body in the image hides its other side.
+CUT_TOP, CUT_BOTTOM, CUT_LEFT, CUT_RIGHT, CUT_OCCLUDED = 1, 2, 4, 8, 16
+CUT_NAMES = (
+    (CUT_TOP, "top"),
+    (CUT_BOTTOM, "bottom"),
+    (CUT_LEFT, "left"),
+    (CUT_RIGHT, "right"),
+    (CUT_OCCLUDED, "occluded"),
+)
+
+
+def cut_edges(cut: int) -> list[str]:
+    """Names of the image edges in a CUT_* bit mask."""
+    return [name for bit, name in CUT_NAMES if cut & bit]
 
 
 @dataclass(frozen=True)
@@ -126,6 +151,7 @@ class Detection:
     width: float  # footprint extent along its major axis [m]
     points: int  # back-projected points in the cluster (after subsampling) [-]
     camera_xyz: tuple[float, float, float]  # body axis at half height, camera frame [m]
+    cut: int = 0  # CUT_* bits: image edges the visible body touches (it continues beyond)
 
 
 @dataclass(frozen=True)
@@ -133,6 +159,7 @@ class DetectionResult:
     detections: list[Detection]
     status: str = STATUS_OK  # STATUS_OK, or why the frame was rejected
     candidates: int = 0  # clusters examined (for diagnostics)
+    planar: int = 0  # person-sized clusters rejected as flat vertical surfaces
 
     @property
     def ok(self) -> bool:
@@ -154,9 +181,11 @@ def decode_depth_png(data: bytes) -> np.ndarray | None:
 
 
 @lru_cache(maxsize=8)
-def _rays(camera: CameraIntrinsics, stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _rays(
+    camera: CameraIntrinsics, stride: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Unit-depth rays (3, N) of the subsampled pixels, their pixel-area factor (N,) and row
-    index (N,) in the subsampled grid."""
+    and column index (N,) in the subsampled grid."""
     v, u = np.mgrid[0 : camera.height : stride, 0 : camera.width : stride]
     rays = np.stack(
         [
@@ -167,7 +196,8 @@ def _rays(camera: CameraIntrinsics, stride: int) -> tuple[np.ndarray, np.ndarray
     ).astype(np.float32)
     area = np.float32(stride * stride / (camera.fx * camera.fy))
     rows = (v.ravel() // stride).astype(np.int32)
-    return rays, np.full(u.size, area, dtype=np.float32), rows
+    cols = (u.ravel() // stride).astype(np.int32)
+    return rays, np.full(u.size, area, dtype=np.float32), rows, cols
 
 
 def _frame_array(depth: object, camera: CameraIntrinsics) -> tuple[np.ndarray | None, str]:
@@ -184,6 +214,77 @@ def _frame_array(depth: object, camera: CameraIntrinsics) -> tuple[np.ndarray | 
     if depth.dtype.kind not in "fui":
         return None, STATUS_TYPE
     return depth, STATUS_OK
+
+
+class _Cloud(NamedTuple):
+    """Floor-frame points of a frame (or a cluster), one entry per subsampled pixel."""
+
+    x: np.ndarray  # [m]
+    y: np.ndarray  # [m]
+    h: np.ndarray  # height above the floor [m]
+    area: np.ndarray  # visible surface [m^2]
+    row: np.ndarray  # row in the subsampled image [-]
+    col: np.ndarray  # column in the subsampled image [-]
+    depth: np.ndarray  # along the optical axis [m]
+
+    def take(self, index: np.ndarray) -> _Cloud:
+        return _Cloud(*(a[index] for a in self))
+
+
+_PLANAR = object()  # _judge's verdict on a person-sized flat vertical surface
+MIN_CELL_POINTS = 3  # a surface cell with fewer points gives no usable mean [-]
+
+
+def _surface_cells(
+    pts: _Cloud, along: np.ndarray, cell: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The surface averaged in cells `cell` wide along the footprint's major axis and 2 `cell`
+    high: per cell the mean point (K, 3), surface (K,), point count (K,), and column and row
+    index (K,). Cells with fewer than MIN_CELL_POINTS points are left out."""
+    si = np.floor((along - along.min()) / cell).astype(np.int64)
+    hi = np.floor((pts.h - pts.h.min()) / (2.0 * cell)).astype(np.int64)
+    key = si * (int(hi.max()) + 1) + hi
+    keys, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
+    weight = np.bincount(inverse, weights=pts.area)
+    means = np.stack(
+        [np.bincount(inverse, weights=pts.area * v) / weight for v in (pts.x, pts.y, pts.h)],
+        axis=1,
+    )
+    ok = count >= MIN_CELL_POINTS
+    height = int(hi.max()) + 1
+    return means[ok], weight[ok], count[ok], keys[ok] // height, keys[ok] % height
+
+
+def _plane_fit(points: np.ndarray, weight: np.ndarray, max_tilt: float) -> tuple[float, bool]:
+    """Weighted least-squares plane through `points` (K, 3): the RMS distance of the points
+    from it [m], and whether it is vertical (normal within `max_tilt` of horizontal)."""
+    w = weight / weight.sum()
+    centred = points - w @ points
+    values, vectors = np.linalg.eigh((centred * w[:, None]).T @ centred)
+    normal = vectors[:, 0]
+    return math.sqrt(max(float(values[0]), 0.0)), abs(float(normal[2])) <= math.sin(max_tilt)
+
+
+def _occluded(pts: _Cloud, image: np.ndarray, margin: float) -> bool:
+    """True if, on a third of its rows or more, the pixels just beside the cluster's left or
+    right end hold a surface nearer by `margin` (an occluder hiding part of the body)."""
+    order = np.lexsort((pts.col, pts.row))
+    row, col, depth = pts.row[order], pts.col[order], pts.depth[order]
+    _, first, count = np.unique(row, return_index=True, return_counts=True)
+    last = first + count - 1
+    width = image.shape[1]
+    for ends, step in ((first, -1), (last, 1)):
+        r, d = row[ends], depth[ends]
+        nearer = np.zeros(len(ends), dtype=bool)
+        for offset in (step, 2 * step):
+            c = col[ends] + offset
+            inside = (c >= 0) & (c < width)
+            beside = np.zeros(len(ends), dtype=np.float32)
+            beside[inside] = image[r[inside], c[inside]]
+            nearer |= (beside > 0) & (beside < d - margin)
+        if 3 * int(nearer.sum()) >= len(ends):
+            return True
+    return False
 
 
 class PersonDetector:
@@ -206,7 +307,7 @@ class PersonDetector:
         if frame is None:
             return DetectionResult([], status)
         stride = max(1, math.ceil(camera.width / cfg.max_columns))
-        rays, pix_area, rows = _rays(camera, stride)
+        rays, pix_area, rows, cols = _rays(camera, stride)
         z = frame[::stride, ::stride].ravel().astype(np.float32) * np.float32(camera.depth_scale)
         valid = (z > cfg.min_range) & (z < cfg.max_range)
         if not valid.any():
@@ -217,43 +318,45 @@ class PersonDetector:
         dirs = rot @ rays[:, valid]
         h = dirs[2] * z + t[2]
         band = (h > cfg.floor_margin) & (h < cfg.ceiling_height)
-        px = dirs[0, band] * z[band] + t[0]
-        py = dirs[1, band] * z[band] + t[1]
-        h, zb = h[band], z[band]
-        area = pix_area[valid][band] * zb * zb
-        row = rows[valid][band]
-        if keep is not None and px.size:
-            mask = np.asarray(keep(px, py), dtype=bool)
-            px, py, h, area, row = px[mask], py[mask], h[mask], area[mask], row[mask]
-        if px.size == 0:
+        zb = z[band]
+        cloud = _Cloud(
+            dirs[0, band] * zb + t[0],
+            dirs[1, band] * zb + t[1],
+            h[band],
+            pix_area[valid][band] * zb * zb,
+            rows[valid][band],
+            cols[valid][band],
+            zb,
+        )
+        if keep is not None and cloud.x.size:
+            cloud = cloud.take(np.asarray(keep(cloud.x, cloud.y), dtype=bool))
+        if cloud.x.size == 0:
             return DetectionResult([])
-        last_row = rows[-1]
-        people, candidates = self._cluster(px, py, h, area, row, last_row, (t[0], t[1]))
+        image = np.zeros(valid.shape, dtype=np.float32)
+        image[valid] = z
+        image = image.reshape(int(rows[-1]) + 1, int(cols[-1]) + 1)
+        people, candidates, planar = self._cluster(cloud, image, (t[0], t[1]))
         out = []
-        for x, y, top, a, width, n in people:
+        for x, y, top, a, width, n, cut in people:
             cam = floor.to_camera(np.array([x, y, 0.5 * top]))
             xyz = (float(cam[0]), float(cam[1]), float(cam[2]))
-            out.append(Detection(float(x), float(y), float(top), float(a), width, n, xyz))
-        return DetectionResult(out, STATUS_OK, candidates)
+            out.append(Detection(float(x), float(y), float(top), float(a), width, n, xyz, cut))
+        return DetectionResult(out, STATUS_OK, candidates, planar)
 
     def _cluster(
-        self,
-        px: np.ndarray,
-        py: np.ndarray,
-        h: np.ndarray,
-        area: np.ndarray,
-        row: np.ndarray,
-        last_row: int,
-        camera_xy: tuple[float, float],
-    ) -> tuple[list[tuple], int]:
+        self, cloud: _Cloud, image: np.ndarray, camera_xy: tuple[float, float]
+    ) -> tuple[list[tuple], int, int]:
+        """People among the clusters of `cloud`; `image` is the subsampled depth [m] (0 where
+        out of range)."""
         cfg = self.config
         cell = cfg.cell_size
+        px, py = cloud.x, cloud.y
         x0, y0 = float(px.min()), float(py.min())
         ci = ((px - x0) / cell).astype(np.int32)
         cj = ((py - y0) / cell).astype(np.int32)
         shape = (int(ci.max()) + 1, int(cj.max()) + 1)
         lin = ci * shape[1] + cj
-        surface = np.bincount(lin, weights=area, minlength=shape[0] * shape[1])
+        surface = np.bincount(lin, weights=cloud.area, minlength=shape[0] * shape[1])
         surface = surface.reshape(shape).astype(np.float32)
         occupied = (surface > cfg.min_cell_area).astype(np.uint8)
         n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(occupied, connectivity=8)
@@ -265,12 +368,13 @@ class PersonDetector:
         point_label = labels.ravel()[lin]
         comp_surface = np.bincount(labels.ravel(), weights=surface.ravel(), minlength=n_labels)
         people: list[tuple] = []
-        candidates = 0
+        candidates = planar = 0
         max_cells = cfg.max_group_extent / cell
+        min_surface = min(cfg.min_area, cfg.min_cut_area)
         for c in range(1, n_labels):
             if max(stats[c, cv2.CC_STAT_WIDTH], stats[c, cv2.CC_STAT_HEIGHT]) > max_cells:
                 continue  # a wall (or a crowd merged with one): no person shape to judge
-            if comp_surface[c] < cfg.min_area:
+            if comp_surface[c] < min_surface:
                 continue
             peaks = self._suppress(pi, pj, labels[pi, pj] == c, smooth)
             idx = np.flatnonzero(point_label == c)
@@ -282,10 +386,12 @@ class PersonDetector:
                 groups = [idx[owner == o] for o in np.unique(owner)]
             for g in groups:
                 candidates += 1
-                person = self._judge(px[g], py[g], h[g], area[g], row[g], last_row, camera_xy)
-                if person is not None:
+                person = self._judge(cloud.take(g), image, camera_xy)
+                if person is _PLANAR:
+                    planar += 1
+                elif person is not None:
                     people.append(person)
-        return people, candidates
+        return people, candidates, planar
 
     def _suppress(
         self, pi: np.ndarray, pj: np.ndarray, mine: np.ndarray, smooth: np.ndarray
@@ -326,40 +432,74 @@ class PersonDetector:
         return np.array([root(i) for i in range(n)])
 
     def _judge(
-        self,
-        px: np.ndarray,
-        py: np.ndarray,
-        h: np.ndarray,
-        area: np.ndarray,
-        row: np.ndarray,
-        last_row: int,
-        camera_xy: tuple[float, float],
-    ) -> tuple | None:
-        """(x, y, top, area, width, points) if the cluster looks like a standing person."""
+        self, pts: _Cloud, image: np.ndarray, camera_xy: tuple[float, float]
+    ) -> tuple | object | None:
+        """(x, y, top, area, width, points, cut) if the cluster looks like a standing person,
+        _PLANAR if it is person-sized but a flat vertical surface, else None."""
         cfg = self.config
-        total = float(area.sum())
-        if total < cfg.min_area:
+        total = float(pts.area.sum())
+        last_row, last_col = image.shape[0] - 1, image.shape[1] - 1
+        cut = (
+            (CUT_TOP if (pts.row == 0).any() else 0)
+            | (CUT_BOTTOM if (pts.row == last_row).any() else 0)
+            | (CUT_LEFT if (pts.col == 0).any() else 0)
+            | (CUT_RIGHT if (pts.col == last_col).any() else 0)
+            | (CUT_OCCLUDED if _occluded(pts, image, cfg.occluder_margin) else 0)
+        )
+        top, bottom = float(pts.h.max()), float(pts.h.min())
+        tall_enough = top >= cfg.min_top or (cut & CUT_TOP and top >= cfg.min_cut_top)
+        if top > cfg.max_top or not tall_enough:
             return None
-        top, bottom = float(h.max()), float(h.min())
-        cut_top, cut_bottom = bool((row == 0).any()), bool((row == last_row).any())
-        if top > cfg.max_top or not (top >= cfg.min_top or (cut_top and top >= cfg.min_cut_top)):
+        if bottom > cfg.max_bottom and not cut & CUT_BOTTOM:
             return None
-        if bottom > cfg.max_bottom and not cut_bottom:
+        # Uncut, the whole body shows; cut, a person's width over the height that shows.
+        shown = cfg.min_cut_width * (top - bottom)
+        if total < (max(cfg.min_cut_area, shown) if cut else cfg.min_area):
             return None
-        w = area / total
-        mx, my = float(w @ px), float(w @ py)
-        dx, dy = px - mx, py - my
+        w = pts.area / total
+        mx, my = float(w @ pts.x), float(w @ pts.y)
+        dx, dy = pts.x - mx, pts.y - my
         cxx, cyy, cxy = float(w @ (dx * dx)), float(w @ (dy * dy)), float(w @ (dx * dy))
         angle = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
         along = dx * math.cos(angle) + dy * math.sin(angle)
         width = float(along.max() - along.min())
         if width > cfg.max_width:
             return None
+        if self._flat(pts, along):
+            return _PLANAR
         rx, ry = mx - camera_xy[0], my - camera_xy[1]
         rn = math.hypot(rx, ry)
         if rn > 1e-6:
             mx, my = mx + cfg.depth_bias * rx / rn, my + cfg.depth_bias * ry / rn
-        return mx, my, top, total, width, int(px.size)
+        return mx, my, top, total, width, int(pts.x.size), cut
+
+    def _flat(self, pts: _Cloud, along: np.ndarray) -> bool:
+        """True if one vertical plane at least `min_plane_width` wide, or two meeting at a
+        corner each at least `min_corner_face` wide, explain the surface: within
+        `plane_tolerance`, plus the depth noise left in them, of its cell means."""
+        cfg = self.config
+        means, weight, count, s, hi = _surface_cells(pts, along, cfg.plane_cell)
+        if len(means) < 4:
+            return False
+        # The noise left in a cell mean: depth_noise z^2 per point, averaged over the cell.
+        depth = float(np.average(pts.depth, weights=pts.area))
+        noise = cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
+        tolerance = cfg.plane_tolerance + 3.0 * noise
+
+        def planar(sel: np.ndarray, min_width: float) -> bool:
+            if not sel.any() or (np.ptp(s[sel]) + 1) * cfg.plane_cell < min_width:
+                return False
+            if np.ptp(hi[sel]) < 1:  # one row of cells: no plane to fit
+                return False
+            rms, vertical = _plane_fit(means[sel], weight[sel], cfg.max_plane_tilt)
+            return vertical and rms <= tolerance
+
+        if planar(np.ones(len(s), dtype=bool), cfg.min_plane_width):
+            return True
+        # Two faces meeting at a corner, split at each column boundary; each face wider than
+        # half a body, whose two halves are nearly flat too.
+        face = cfg.min_corner_face
+        return any(planar(s < k, face) and planar(s >= k, face) for k in np.unique(s)[1:])
 
 
 def fit_floor(
@@ -378,7 +518,7 @@ def fit_floor(
     if frame is None:
         return None
     stride = max(1, math.ceil(camera.width / 160))
-    rays, _, _ = _rays(camera, stride)
+    rays, _, _, _ = _rays(camera, stride)
     z = frame[::stride, ::stride].ravel().astype(np.float64) * camera.depth_scale
     valid = z > 0
     if valid.sum() < 50:
