@@ -5,12 +5,21 @@ Frames: the sim's depth camera (320x240, paper_doorway, a person at a leash leng
 along the route, with and without the node's mapped-wall filter), and the real Kinect frames of
 ../shared/data/real/rgbd at their 640x480 and subsampled to 320x240.
 
+Clutter (issue 14): precision and recall over sim frames from the robot's own viewpoint with
+unmapped doors, partitions and cabinets (`sim.furniture`) around a person whose surface is
+0.4-1.5 m from the camera, for
+two cameras: the gimbal's D435 aimed at the torso (the person cut by the image's bottom and
+top when close) and a Kinect-like 57 deg camera level at 0.4 m (legs and hips, cut by the top).
+The same frames without the person count false detections alone; a row with the flat-surface
+test switched off shows what it removes. A detection is the person's if within 0.3 m of them.
+
 Tracking: the sim and the perception node in lockstep, the robot driven by a fixed script
 (stand, walk taut through the first doorway, stop so the leash goes slack, turn, walk on) —
 not the planner — so the figure isolates perception. The person RMS error (target <= 0.10 m;
 the paper's model prediction error was 0.176 m) and the hybrid-state errors are given for ours
 (taut-leash pseudo-measurement) beside the paper's way (depth detections only).
-Run: `python -m bench.person_detection [--frames N] [--repeats N] [--no-sim-run]`.
+Run: `python -m bench.person_detection [--frames N] [--clutter-frames N] [--repeats N]
+[--no-sim-run]`.
 """
 
 from __future__ import annotations
@@ -37,12 +46,20 @@ from perception.node import PerceptionNode
 from perception.person_detection import CameraIntrinsics, FloorFrame, PersonDetector, fit_floor
 from sim.camera import DepthCamera
 from sim.config import CameraConfig
+from sim.furniture import random_furniture
 from sim.node import SimNode
 
 ROOT = Path(__file__).resolve().parents[1]
 RGBD = ROOT.parent / "shared" / "data" / "real" / "rgbd"
 FIVE_FLOOR = (-0.0103586, 0.997011, 0.0765573, -1.26614)
 TARGET_MS = 5.0
+MATCH_M = 0.3  # a detection this close to the person is theirs [m]
+PERSON_RADIUS = 0.225  # the sim's default person cylinder [m]
+# The cameras of the clutter frames: (name, camera, aimed at the torso by the gimbal, else level).
+CLUTTER_CAMERAS = [
+    ("gimbal D435 0.45 m, aimed", CameraConfig(), True),
+    ("Kinect-like 57 deg, level 0.40 m", CameraConfig(hfov_deg=57.0, mount_z=0.40), False),
+]
 
 
 def _sim_frames(n: int, seed: int) -> list[tuple]:
@@ -99,6 +116,104 @@ def _bench_sim(
         "exactly_one": sum(c == 1 for c in counts),
         "position_err_mean_m": float(np.mean(errors)) if errors else math.nan,
         "position_err_max_m": float(np.max(errors)) if errors else math.nan,
+    }
+
+
+def _clutter_frames(n: int, cfg: CameraConfig, aimed: bool, seed: int) -> list[dict]:
+    """Frames of a person 0.4-1.5 m from the robot with 1-3 pieces of furniture near them, each
+    with the person's share of pixels left visible by the furniture, and the same view with
+    nobody in it."""
+    grid = OccupancyGrid.load(ROOT / "scenarios" / "paper_doorway" / "map.yaml")
+    rng = np.random.default_rng(seed)
+    intr = None
+    route = [(4.0, 4.7, 0.0), (8.0, 4.7, 0.0), (12.0, 4.7, 0.0), (14.3, 6.4, 1.57), (6, 3, 0.5)]
+    frames: list[dict] = []
+    while len(frames) < n:
+        base = route[len(frames) % len(route)]
+        robot = (base[0] + rng.uniform(-0.3, 0.3), base[1] + rng.uniform(-0.2, 0.2), base[2])
+        bearing = robot[2] + math.pi + rng.uniform(-0.5, 0.5)
+        # The body's surface 0.4-1.5 m from the optical centre.
+        optical = DepthCamera(cfg, grid).pose(robot, 0.0, 0.0)
+        dist = rng.uniform(0.4, 1.5) + PERSON_RADIUS
+        person = (optical.x + dist * math.cos(bearing), optical.y + dist * math.sin(bearing))
+        if min(grid.distance_at(*robot[:2]), grid.distance_at(*person)) < 0.25:
+            continue  # a body inside a wall: not a possible scene
+        bodies = [(*robot[:2], 0.35), (*person, PERSON_RADIUS)]
+        panels = random_furniture(grid, rng, person, bodies, int(rng.integers(1, 4)))
+        cam = DepthCamera(cfg, grid, panels)
+        bare = DepthCamera(cfg, grid)
+        intr = CameraIntrinsics(cfg.width, cfg.height, cam.fx, cam.fy, cam.cx, cam.cy, 0.001)
+        c, s = math.cos(robot[2]), math.sin(robot[2])
+        dx, dy = person[0] - robot[0], person[1] - robot[1]
+        bx, by = c * dx + s * dy - cfg.mount_x, -s * dx + c * dy - cfg.mount_y
+        pan = math.atan2(by, bx) + rng.uniform(-0.1, 0.1)  # the gimbal lags a little
+        tilt = max(math.atan2(cfg.mount_z - 0.9, math.hypot(bx, by)), -0.5) if aimed else 0.0
+        pose = cam.pose(robot, pan, tilt)
+        body = (*person, PERSON_RADIUS, 1.7)
+        nobody = (50.0, 50.0, PERSON_RADIUS, 1.7)
+        scene, empty = cam.render(pose, body), cam.render(pose, nobody)
+        alone = bare.render(pose, body) != bare.render(pose, nobody)
+        shown = (scene != empty).sum() / max(int(alone.sum()), 1)
+        floor = FloorFrame.from_gimbal(pan, tilt, (cfg.mount_x, cfg.mount_y, cfg.mount_z))
+        frames.append(
+            {
+                "person": DepthCamera.encode_png(cam.sense(scene, rng)),
+                "nobody": DepthCamera.encode_png(cam.sense(empty, rng)),
+                "shown": float(shown),
+                "intr": intr,
+                "floor": floor,
+                "robot": robot,
+                "xy": person,
+                "grid": grid,
+                "panels": panels,
+            }
+        )
+    return frames
+
+
+def _bench_clutter(det: PersonDetector, frames: list[dict]) -> dict:
+    """Precision and recall with the node's mapped-wall filter (the furniture is unmapped).
+    Recall counts frames where furniture leaves at least half the person's pixels in view."""
+    tp = fp = fn = fp_empty = planar = 0
+    cut_found = 0
+    times = []
+    for f in frames:
+        robot, grid = f["robot"], f["grid"]
+
+        def keep(x, y, robot=robot, grid=grid):
+            w = transform_points(robot, np.stack([x, y], axis=1))
+            return grid.distance_at(w[:, 0], w[:, 1]) > det.config.map_clearance
+
+        times += time_calls(
+            lambda f=f, k=keep: det.detect(f["person"], f["intr"], f["floor"], k), 1, 0
+        )
+        result = det.detect(f["person"], f["intr"], f["floor"], keep)
+        planar += result.planar
+        hits = 0
+        for d in result.detections:
+            w = transform_points(robot, np.array([[d.x, d.y]]))[0]
+            if math.hypot(w[0] - f["xy"][0], w[1] - f["xy"][1]) <= MATCH_M and hits == 0:
+                hits = 1
+                cut_found += d.cut != 0
+            else:
+                fp += 1
+        if f["shown"] >= 0.5:
+            tp += hits
+            fn += 1 - hits
+        else:
+            tp += hits  # found though mostly hidden: still right
+        empty = det.detect(f["nobody"], f["intr"], f["floor"], keep)
+        fp_empty += len(empty.detections)
+        planar += empty.planar
+    return {
+        **stats_ms(times),
+        "frames": len(frames),
+        "precision": tp / max(tp + fp, 1),
+        "recall": tp / max(tp + fn, 1),
+        "false_with_person": fp,
+        "false_without_person": fp_empty,
+        "flat_rejected": planar,
+        "found_cut": cut_found,
     }
 
 
@@ -208,6 +323,9 @@ def _sim_run(taut_measurement: bool, seed: int) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(prog="bench.person_detection", description=__doc__)
     ap.add_argument("--frames", type=int, default=40, help="synthetic frames [%(default)s]")
+    ap.add_argument(
+        "--clutter-frames", type=int, default=60, help="cluttered frames per camera [%(default)s]"
+    )
     ap.add_argument("--repeats", type=int, default=5, help="timed calls per frame")
     ap.add_argument("--no-sim-run", action="store_true", help="skip the tracking run")
     args = ap.parse_args()
@@ -231,6 +349,16 @@ def main() -> int:
     cols = ["frames_from", "n", "p50_ms", "p95_ms", "max_ms", "frames", "exactly_one"]
     cols += ["people", "expect", "position_err_mean_m", "position_err_max_m"]
     print_table(f"Person detection per frame (target <= {TARGET_MS} ms at 320x240)", rows, cols)
+    clutter_rows = []
+    flat_off = dataclasses.replace(det.config, min_plane_width=math.inf, min_corner_face=math.inf)
+    for name, cfg, aimed in CLUTTER_CAMERAS:
+        frames = _clutter_frames(args.clutter_frames, cfg, aimed, seed=1)
+        for variant, d in (("", det), (", no flat test", PersonDetector(flat_off))):
+            clutter_rows.append({"camera": name + variant, **_bench_clutter(d, frames)})
+    cols = ["camera", "frames", "precision", "recall", "false_with_person"]
+    cols += ["false_without_person", "flat_rejected", "found_cut", "p50_ms", "p95_ms"]
+    title = "Person 0.4-1.5 m among doors, partitions and cabinets (sim, mapped-wall filter on)"
+    print_table(title, clutter_rows, cols)
     tracking_rows = []
     if not args.no_sim_run:
         for name, taut in (
@@ -251,6 +379,8 @@ def main() -> int:
             "paper_person_prediction_error_m": 0.176,
             "drive": DRIVE,
             "tracking": tracking_rows,
+            "clutter": clutter_rows,
+            "clutter_match_m": MATCH_M,
         },
     )
     return 0

@@ -42,6 +42,7 @@ class DetectionConfig:
     # within this tolerance of the surface averaged in cells of plane_cell, is rejected.
     min_plane_width: float = 0.2  # [m]; a leg (0.12-0.15 m) is never judged flat
     min_corner_face: float = 0.3  # [m]; half a body's visible arc is <= 0.25 m and near flat
+    min_corner_angle: float = 1.2  # two faces meet at a corner this sharp, 70 deg (box: 90) [rad]
     plane_tolerance: float = 0.01  # a body's curvature leaves >= 0.22 r, 1.5 cm for a leg [m]
     plane_cell: float = 0.05  # [m]
     max_plane_tilt: float = 0.26  # a plane whose normal is within this of horizontal [rad]

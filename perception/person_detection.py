@@ -255,14 +255,13 @@ def _surface_cells(
     return means[ok], weight[ok], count[ok], keys[ok] // height, keys[ok] % height
 
 
-def _plane_fit(points: np.ndarray, weight: np.ndarray, max_tilt: float) -> tuple[float, bool]:
+def _plane_fit(points: np.ndarray, weight: np.ndarray) -> tuple[float, np.ndarray]:
     """Weighted least-squares plane through `points` (K, 3): the RMS distance of the points
-    from it [m], and whether it is vertical (normal within `max_tilt` of horizontal)."""
+    from it [m] and its unit normal."""
     w = weight / weight.sum()
     centred = points - w @ points
     values, vectors = np.linalg.eigh((centred * w[:, None]).T @ centred)
-    normal = vectors[:, 0]
-    return math.sqrt(max(float(values[0]), 0.0)), abs(float(normal[2])) <= math.sin(max_tilt)
+    return math.sqrt(max(float(values[0]), 0.0)), vectors[:, 0]
 
 
 def _occluded(pts: _Cloud, image: np.ndarray, margin: float) -> bool:
@@ -475,7 +474,7 @@ class PersonDetector:
 
     def _flat(self, pts: _Cloud, along: np.ndarray) -> bool:
         """True if one vertical plane at least `min_plane_width` wide, or two meeting at a
-        corner each at least `min_corner_face` wide, explain the surface: within
+        corner, one at least `min_corner_face` wide, explain the surface: within
         `plane_tolerance`, plus the depth noise left in them, of its cell means."""
         cfg = self.config
         means, weight, count, s, hi = _surface_cells(pts, along, cfg.plane_cell)
@@ -486,20 +485,30 @@ class PersonDetector:
         noise = cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
         tolerance = cfg.plane_tolerance + 3.0 * noise
 
-        def planar(sel: np.ndarray, min_width: float) -> bool:
+        def plane(sel: np.ndarray, min_width: float) -> np.ndarray | None:
+            """The normal of a flat vertical face on the cells `sel`, else None."""
             if not sel.any() or (np.ptp(s[sel]) + 1) * cfg.plane_cell < min_width:
-                return False
+                return None
             if np.ptp(hi[sel]) < 1:  # one row of cells: no plane to fit
-                return False
-            rms, vertical = _plane_fit(means[sel], weight[sel], cfg.max_plane_tilt)
-            return vertical and rms <= tolerance
+                return None
+            rms, normal = _plane_fit(means[sel], weight[sel])
+            vertical = abs(float(normal[2])) <= math.sin(cfg.max_plane_tilt)
+            return normal if vertical and rms <= tolerance else None
 
-        if planar(np.ones(len(s), dtype=bool), cfg.min_plane_width):
+        if plane(np.ones(len(s), dtype=bool), cfg.min_plane_width) is not None:
             return True
-        # Two faces meeting at a corner, split at each column boundary; each face wider than
-        # half a body, whose two halves are nearly flat too.
-        face = cfg.min_corner_face
-        return any(planar(s < k, face) and planar(s >= k, face) for k in np.unique(s)[1:])
+        # Two faces meeting at a corner (a cabinet seen obliquely), split at each column
+        # boundary: one face wider than half a body (each half of a body's visible arc is
+        # nearly flat too), the other at least two cells, at a corner of min_corner_angle.
+        wide, narrow = cfg.min_corner_face, 2 * cfg.plane_cell
+        max_cos = math.cos(cfg.min_corner_angle)
+        for k in np.unique(s)[1:]:
+            for a, b in ((s < k, s >= k), (s >= k, s < k)):
+                na = plane(a, wide)
+                nb = plane(b, narrow) if na is not None else None
+                if nb is not None and abs(float(na @ nb)) <= max_cos:
+                    return True
+        return False
 
 
 def fit_floor(

@@ -1,6 +1,7 @@
 """The depth camera on its pan/tilt gimbal (architecture §5): a RealSense-D435-like pinhole
-camera rendering the floor, the map's walls extruded to `wall_height` and the person as an
-upright cylinder into 16-bit millimetre depth with depth-dependent noise.
+camera rendering the floor, the map's walls extruded to `wall_height`, unmapped furniture as
+vertical rectangular `Panel`s (a door leaf, a partition; `box_panels` makes a cabinet) and the
+person as an upright cylinder into 16-bit millimetre depth with depth-dependent noise.
 
 Frames follow `lcmtypes/depth_image_lcmt.lcm`: camera x right, y down, z forward;
 R_body_cam = Rz(pan) Ry(tilt) R0. Pixel (u, v) has its centre at image coordinates (u, v)
@@ -47,6 +48,32 @@ class Gimbal:
 
 
 @dataclass(frozen=True)
+class Panel:
+    """A vertical rectangle from (x0, y0) to (x1, y1) in the world, `bottom` to `top` high [m]."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    bottom: float
+    top: float
+
+
+def box_panels(
+    x: float, y: float, length: float, depth: float, yaw: float, height: float
+) -> tuple[Panel, ...]:
+    """The four sides of a box standing on the floor (a cabinet), centred at (x, y)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    half = [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)]
+    corners = [
+        (x + c * u * length - s * v * depth, y + s * u * length + c * v * depth) for u, v in half
+    ]
+    return tuple(
+        Panel(*corners[k], *corners[(k + 1) % 4], 0.0, height) for k in range(len(corners))
+    )
+
+
+@dataclass(frozen=True)
 class CameraPose:
     """Optical centre in the world [m] and the ray frame's yaw (robot heading + pan) and tilt."""
 
@@ -58,8 +85,11 @@ class CameraPose:
 
 
 class DepthCamera:
-    def __init__(self, cfg: CameraConfig, grid: OccupancyGrid) -> None:
+    def __init__(
+        self, cfg: CameraConfig, grid: OccupancyGrid, panels: tuple[Panel, ...] = ()
+    ) -> None:
         self.cfg = cfg
+        self.panels = panels
         self.caster = WallCaster(grid)
         self.fx = self.fy = cfg.fx
         self.cx, self.cy = (cfg.width - 1) / 2, (cfg.height - 1) / 2
@@ -105,9 +135,28 @@ class DepthCamera:
         # A wall hides what lies behind it; a ray passing above its top finds nothing.
         depth[nearer & (z_wall <= cfg.wall_height)] = t_wall[nearer & (z_wall <= cfg.wall_height)]
         depth[nearer & (z_wall > cfg.wall_height)] = np.inf
+        for panel in self.panels:
+            self._render_panel(depth, cam, panel, a, hx, dz)
         self._render_person(depth, cam, person, a, hx, dz, inv_horiz)
         depth[~np.isfinite(depth)] = 0.0
         return depth
+
+    def _render_panel(self, depth, cam, panel: Panel, a, hx, dz) -> None:
+        """Ray-rectangle intersection per pixel: cam + t d = p0 + u (p1 - p0), 0 <= u <= 1."""
+        cyw, syw = math.cos(cam.yaw), math.sin(cam.yaw)
+        dxw = cyw * hx + syw * a  # (H, W) world ray direction per unit depth
+        dyw = syw * hx - cyw * a
+        ex, ey = panel.x1 - panel.x0, panel.y1 - panel.y0
+        wx, wy = panel.x0 - cam.x, panel.y0 - cam.y
+        den = dxw * ey - dyw * ex
+        ok = np.abs(den) > 1e-9
+        den = np.where(ok, den, 1.0)
+        t = (wx * ey - wy * ex) / den
+        u = (wx * dyw - wy * dxw) / den
+        z = cam.z + t * dz
+        hit = ok & (t > 0) & (u >= 0) & (u <= 1) & (z >= panel.bottom) & (z <= panel.top)
+        hit &= t < depth
+        depth[hit] = t[hit]
 
     def _render_person(self, depth, cam, person, a, hx, dz, inv_horiz) -> None:
         """Upright cylinder, drawn only in the image columns its azimuth range can reach."""
