@@ -43,7 +43,8 @@ class DetectionConfig:
     min_plane_width: float = 0.2  # [m]; a leg (0.12-0.15 m) is never judged flat
     min_corner_face: float = 0.3  # [m]; half a body's visible arc is <= 0.25 m and near flat
     min_corner_angle: float = 1.2  # two faces meet at a corner this sharp, 70 deg (box: 90) [rad]
-    plane_tolerance: float = 0.01  # a body's curvature leaves >= 0.22 r, 1.5 cm for a leg [m]
+    plane_tolerance: float = 0.01  # at most [m]; a whole leg's arc leaves 0.22 r, 1.5 cm
+    body_radius: float = 0.3  # the flattest part of a body (the back) curves at least this [m]
     plane_cell: float = 0.05  # [m]
     max_plane_tilt: float = 0.26  # a plane whose normal is within this of horizontal [rad]
     depth_noise: float = 0.002  # sensor depth noise std / z^2 (D435, Kinect ~0.0015) [1/m]
@@ -69,10 +70,19 @@ class TrackingConfig:
     measurement_std: float = 0.08  # detection position noise [m]
     gate_chi2: float = 9.21  # Mahalanobis gate, chi2(2 dof) at 99 % [-]
     leash_margin: float = 0.5  # a detection farther than l0 + this from the robot is not ours [m]
+    taut_gate: float = 0.4  # taut: a detection farther than this from l0 + F / k is not ours [m]
     init_max_distance: float = 0.8  # a first fix must lie this close to the expected person [m]
+    reacquire_speed: float = 1.0  # ... plus this x the time since a lost track's last fix [m/s]
+    # False detections seen beside the confirmed person, remembered in the map frame so that
+    # none can restart a lost track: this long [s], this many points, within this radius [m].
+    clutter_memory: float = 30.0
+    clutter_points: int = 200
+    clutter_radius: float = 0.3
     confirm_hits: int = 3  # associated detections before a tentative track is confirmed [-]
     coast_after: float = 0.2  # without a detection this long the track is coasting [s]
-    lost_after: float = 1.5  # ... and this long it is lost [s]
+    # ... and this long it is lost [s]: 7 camera frames, where normal guiding misses none (the
+    # planner safe-stops on a lost track, and a re-acquired one resumes the mission)
+    lost_after: float = 0.5
     lost_position_std: float = 0.6  # ... or when the position std grows beyond this [m]
     taut_measurement: bool = True  # use l = l0 when taut (beyond the paper; off = paper's way)
     taut_std: float = 0.03  # std of the taut-leash pseudo-measurement [m]

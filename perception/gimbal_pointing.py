@@ -2,10 +2,11 @@
 
 The target is the track's prediction a little ahead (the gimbal slews at a limited rate), at
 torso height, seen from the optical centre (`depth_image_lcmt` convention: pan about body z
-from body x, tilt positive down). Without a usable track the camera looks straight behind the
-robot, where the leash holds the person, and sweeps slowly around that direction while the
-track is lost. Pan is chosen among its 2 pi equivalents as the one nearest to the gimbal's
-measured pan, clamped to the gimbal's travel, so it never unwinds through the front.
+from body x, tilt positive down). Before the first track the camera looks straight behind the
+robot, where the leash holds the person; once the track is lost it sweeps slowly around the
+direction the person was last seen in (they are still on the leash, and near there). Pan is
+chosen among its 2 pi equivalents as the one nearest to the gimbal's measured pan, clamped to
+the gimbal's travel, so it never unwinds through the front.
 """
 
 from __future__ import annotations
@@ -43,11 +44,17 @@ def aim_at(
 
 
 def search_pattern(
-    t: float, config: GimbalPointingConfig, current_pan: float | None, sweep: bool
+    t: float,
+    config: GimbalPointingConfig,
+    current_pan: float | None,
+    sweep: bool,
+    centre: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
-    """(pan, tilt) with no track: behind the robot, sweeping when `sweep`."""
+    """(pan, tilt) with no track: about `centre` (pan, tilt; default behind the robot),
+    sweeping when `sweep`."""
     offset = 0.0
     if sweep and config.sweep_period > 0:
         offset = config.sweep_amplitude * math.sin(2 * math.pi * t / config.sweep_period)
+    pan, tilt = centre if centre is not None else (config.home_pan, config.home_tilt)
     limits = (config.pan_min, config.pan_max)
-    return nearest_pan(config.home_pan + offset, current_pan, limits), config.home_tilt
+    return nearest_pan(pan + offset, current_pan, limits), tilt

@@ -190,10 +190,14 @@ class PerceptionNode(Node):
         body = np.array([[d.x, d.y] for d in result.detections]).reshape(-1, 2)
         world = transform_points(robot, body) if len(body) else body
         self.counts["detections"] += len(world)
-        self.visible = self.tracker.update(msg.utime, world, (robot[0], robot[1]))
         fresh = self.tension.age(msg.utime) <= self.config.hybrid.tension_max_age
-        taut = self.config.tracking.taut_measurement and self.mode.mode == TAUT and fresh
-        if taut and self.tracker.taut_update(msg.utime, robot[:2], self.tension.value or 0.0):
+        tension = self.tension.value or 0.0
+        taut_length = (
+            self.tracker.taut_length(tension) if self.mode.mode == TAUT and fresh else None
+        )
+        self.visible = self.tracker.update(msg.utime, world, (robot[0], robot[1]), taut_length)
+        taut = self.config.tracking.taut_measurement and taut_length is not None
+        if taut and self.tracker.taut_update(msg.utime, robot[:2], tension):
             self.counts["taut_updates"] += 1
         return ""
 
@@ -267,7 +271,11 @@ class PerceptionNode(Node):
             pan, tilt = aim_at(pose.pose, (ahead.x, ahead.y), self.mount, cfg, self.gimbal_pan)
         else:
             sweep = person.track_state == LOST or person.track_state == NONE
-            pan, tilt = search_pattern(self.now(), cfg, self.gimbal_pan, sweep)
+            last = self.tracker.last_position() if person.track_state == LOST else None
+            centre = None
+            if last is not None and pose.status != STATUS_LOST:  # where the person was seen
+                centre = aim_at(pose.pose, last, self.mount, cfg, self.gimbal_pan)
+            pan, tilt = search_pattern(self.now(), cfg, self.gimbal_pan, sweep, centre)
         cmd = gimbal_command_lcmt()
         cmd.utime = now
         cmd.pan, cmd.tilt = pan, tilt
@@ -284,6 +292,13 @@ class PerceptionNode(Node):
             return NodeState.STARTING
         return NodeState.RUNNING if est.valid else NodeState.DEGRADED
 
+    def _reason(self, est: HybridEstimate | None, track: int, now: int) -> str:
+        if est is None or est.valid:
+            return ""
+        if track in (TRACKING, COASTING):
+            return est.reason
+        return f"{est.reason}: {self.tracker.describe(now)}"
+
     def status_detail(self) -> dict:
         now = self.now_utime()
         pose = self.localizer.pose_at(now)
@@ -297,13 +312,18 @@ class PerceptionNode(Node):
                 "bad_scans": self.localizer.bad_scans,
             },
             "track_state": TRACK_STATE_NAMES[track],
+            "person": self.tracker.describe(now),
             "tracker": {
                 "associated": self.tracker.associated,
                 "rejected": self.tracker.rejected,
                 "out_of_order": self.tracker.out_of_order,
+                "losses": self.tracker.losses,
+                "reacquired": self.tracker.reacquired,
             },
             "hybrid_valid": bool(est.valid) if est else False,
             "hybrid_reason": est.reason if est else "starting",
+            # What the terminal shows when degraded: why, and what the tracker is doing.
+            "reason": self._reason(est, track, now),
             "mode": int(self.mode.mode),
             "last_frame_problem": self.last_frame_problem,
             **self.counts,

@@ -23,7 +23,8 @@ Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few m
 6. Reject flat vertical surfaces (doors, cabinets, partitions): a person's visible surface is
    curved. The piece's points are averaged in cells over the surface (which removes the depth
    noise), and a vertical plane fitted to the cell means (or two, meeting at a corner, as on a
-   cabinet seen obliquely) explains them to within `plane_tolerance` plus the remaining noise.
+   cabinet seen obliquely) explains them to within half the RMS a body's flattest part of that
+   width would leave, plus the remaining noise (a short piece of a body is nearly flat too).
    The position is the surface centroid pushed `depth_bias` away from the camera, since the
    camera sees the front of the body, not its axis.
 
@@ -472,40 +473,49 @@ class PersonDetector:
             mx, my = mx + cfg.depth_bias * rx / rn, my + cfg.depth_bias * ry / rn
         return mx, my, top, total, width, int(pts.x.size), cut
 
+    def _flatness(self, width: float) -> float:
+        """RMS [m] below which a surface `width` wide is flat: half what a body's flattest part
+        (radius `body_radius`) leaves about a plane, 0.0373 w^2 / R for a circular arc, and at
+        most `plane_tolerance`."""
+        cfg = self.config
+        return min(cfg.plane_tolerance, 0.5 * 0.0373 * width * width / cfg.body_radius)
+
     def _flat(self, pts: _Cloud, along: np.ndarray) -> bool:
         """True if one vertical plane at least `min_plane_width` wide, or two meeting at a
-        corner, one at least `min_corner_face` wide, explain the surface: within
-        `plane_tolerance`, plus the depth noise left in them, of its cell means."""
+        corner, one at least `min_corner_face` wide, explain the surface: within `_flatness`,
+        plus the depth noise left in them, of its cell means."""
         cfg = self.config
         means, weight, count, s, hi = _surface_cells(pts, along, cfg.plane_cell)
         if len(means) < 4:
             return False
         # The noise left in a cell mean: depth_noise z^2 per point, averaged over the cell.
         depth = float(np.average(pts.depth, weights=pts.area))
-        noise = cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
-        tolerance = cfg.plane_tolerance + 3.0 * noise
+        noise = 3.0 * cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
 
-        def plane(sel: np.ndarray, min_width: float) -> np.ndarray | None:
-            """The normal of a flat vertical face on the cells `sel`, else None."""
-            if not sel.any() or (np.ptp(s[sel]) + 1) * cfg.plane_cell < min_width:
-                return None
-            if np.ptp(hi[sel]) < 1:  # one row of cells: no plane to fit
+        def width(sel: np.ndarray) -> float:
+            return float(np.ptp(s[sel]) + 1) * cfg.plane_cell if sel.any() else 0.0
+
+        def plane(sel: np.ndarray, min_width: float, flat_as: float) -> np.ndarray | None:
+            """The normal of a vertical face on the cells `sel` at least `min_width` wide and
+            as flat as a surface `flat_as` wide must be, else None."""
+            if width(sel) < min_width or np.ptp(hi[sel]) < 1:  # (one row of cells: no plane)
                 return None
             rms, normal = _plane_fit(means[sel], weight[sel])
             vertical = abs(float(normal[2])) <= math.sin(cfg.max_plane_tilt)
-            return normal if vertical and rms <= tolerance else None
+            return normal if vertical and rms <= self._flatness(flat_as) + noise else None
 
-        if plane(np.ones(len(s), dtype=bool), cfg.min_plane_width) is not None:
+        everything = np.ones(len(s), dtype=bool)
+        if plane(everything, cfg.min_plane_width, width(everything)) is not None:
             return True
         # Two faces meeting at a corner (a cabinet seen obliquely), split at each column
         # boundary: one face wider than half a body (each half of a body's visible arc is
-        # nearly flat too), the other at least two cells, at a corner of min_corner_angle.
+        # nearly flat too), the other at least two cells and as flat, at min_corner_angle.
         wide, narrow = cfg.min_corner_face, 2 * cfg.plane_cell
         max_cos = math.cos(cfg.min_corner_angle)
         for k in np.unique(s)[1:]:
             for a, b in ((s < k, s >= k), (s >= k, s < k)):
-                na = plane(a, wide)
-                nb = plane(b, narrow) if na is not None else None
+                na = plane(a, wide, width(a))
+                nb = plane(b, narrow, width(a)) if na is not None else None
                 if nb is not None and abs(float(na @ nb)) <= max_cos:
                     return True
         return False

@@ -2,12 +2,19 @@
 
 filterpy's `KalmanFilter` with a constant-velocity model, state (x, y, vx, vy), white-
 acceleration process noise. Each depth frame gives zero or more detections in the world frame;
-only those consistent with the leash (within l0 + `leash_margin` of the robot) can be the guided
-person. With a track, the detection inside the Mahalanobis gate that is nearest to the
-prediction is associated; without one, the candidate nearest to the expected position (the
-scenario's person start, or the last estimate) starts a tentative track, confirmed after
-`confirm_hits` associations. Missed frames coast on the prediction; after `lost_after` without a
-detection (or once the position is too uncertain) the track is lost and says so.
+only those consistent with the leash can be the guided person: within l0 + `leash_margin` of
+the robot, and, while the tension says the leash is taut, within `taut_gate` of the stretched
+leash length l0 + F / k (so a door or cabinet at another distance can never take the track,
+even while the person is hidden). With a track, the detection inside the Mahalanobis gate that
+is nearest to the prediction is associated; without one, the candidate nearest to the expected
+position (the scenario's person start, or the last estimate) starts a tentative track,
+confirmed after `confirm_hits` associations. Missed frames coast on the prediction; after
+`lost_after` without a detection (or once the position is too uncertain) the track is lost and
+says so (`describe`). A lost track is re-acquired the same way, from the first detections
+consistent with the leash, nearest to where the person was last seen and no farther from there
+than they can have walked since (`reacquire_speed`). Detections seen beside the confirmed person
+(a door, a cabinet) are remembered as clutter for `clutter_memory`, and none near them can
+restart a lost track: what stood beside the person is not the person.
 
 Beyond the paper: when the tension says the leash is taut, the person lies on the circle of
 radius l0 around the robot, stretched by F / k (the leash and the person's arm give a little
@@ -62,6 +69,9 @@ class PersonTracker:
         self.associated = 0
         self.rejected = 0  # detections outside the leash or the gate
         self.out_of_order = 0
+        self.clutter: list[tuple[int, float, float]] = []  # (utime, x, y) false detections
+        self.losses = 0  # tracks lost
+        self.reacquired = 0  # tracks restarted after a loss
 
     # --- filter --------------------------------------------------------------------------
     def set_guess(self, x: float, y: float) -> None:
@@ -108,33 +118,45 @@ class PersonTracker:
         self.last_detection_utime = utime
 
     # --- measurements ----------------------------------------------------------------------
-    def update(self, utime: int, detections: np.ndarray, robot_xy: tuple[float, float]) -> bool:
+    def update(
+        self,
+        utime: int,
+        detections: np.ndarray,
+        robot_xy: tuple[float, float],
+        taut_length: float | None = None,
+    ) -> bool:
         """One camera frame at `utime` with (N, 2) world-frame detections; True if one of them
-        was associated to the guided person."""
+        was associated to the guided person. `taut_length`: the leash is taut (fresh tension),
+        stretched to this length [m] (see `taut_length`)."""
         cfg = self.config
         if self.started and self.state(utime) == LOST:
             # Re-acquire from scratch, near where the person was last believed to be.
             self.guess = (float(self.kf.x[0, 0]), float(self.kf.x[1, 0]))
             self.started = False
+            self.losses += 1
         if not self._predict_to(utime):
             return False
         dets = np.asarray(detections, dtype=float).reshape(-1, 2)
         dets = dets[np.isfinite(dets).all(axis=1)]
         near = np.hypot(dets[:, 0] - robot_xy[0], dets[:, 1] - robot_xy[1])
         leash_ok = near <= self.leash_length + cfg.leash_margin
+        if taut_length is not None:
+            leash_ok &= np.abs(near - taut_length) <= cfg.taut_gate
         self.rejected += int((~leash_ok).sum())
         cand = dets[leash_ok]
         if not self.started:
             ref = self.guess if self.guess is not None else robot_xy
+            cand = cand[~self._is_clutter(utime, cand)]
             if len(cand) == 0:
                 return False
             d = np.hypot(cand[:, 0] - ref[0], cand[:, 1] - ref[1])
             k = int(np.argmin(d))
-            if self.guess is not None and d[k] > cfg.init_max_distance + self._guess_slack():
+            if self.guess is not None and d[k] > cfg.init_max_distance + self._guess_slack(utime):
                 self.rejected += len(cand)
                 return False
             self._start(utime, cand[k])
             self.associated += 1
+            self.reacquired += int(self.losses > 0)
             return True
         if len(cand) == 0:
             return False
@@ -145,6 +167,9 @@ class PersonTracker:
         self.rejected += int((d2 > cfg.gate_chi2).sum())
         if d2[k] > cfg.gate_chi2:
             return False
+        if self.hits >= cfg.confirm_hits:  # seen beside the confirmed person: not the person
+            self.clutter.extend((utime, float(x), float(y)) for x, y in np.delete(cand, k, 0))
+            del self.clutter[: -cfg.clutter_points]
         self.kf.update(cand[k])
         self._clamp_speed()
         self.hits += 1
@@ -152,9 +177,29 @@ class PersonTracker:
         self.associated += 1
         return True
 
-    def _guess_slack(self) -> float:
-        """The guess only ages: once the robot has moved, allow anywhere on the leash."""
-        return 0.0 if self.last_detection_utime is None else self.leash_length
+    def _is_clutter(self, utime: int, cand: np.ndarray) -> np.ndarray:
+        """Per candidate: within `clutter_radius` of a false detection seen beside the tracked
+        person in the last `clutter_memory` (a door or cabinet taken for a person)."""
+        cfg = self.config
+        oldest = utime - round(cfg.clutter_memory * 1e6)
+        self.clutter = [c for c in self.clutter if c[0] >= oldest]
+        if not self.clutter or len(cand) == 0:
+            return np.zeros(len(cand), dtype=bool)
+        pts = np.array([c[1:] for c in self.clutter])
+        d = np.hypot(cand[:, None, 0] - pts[None, :, 0], cand[:, None, 1] - pts[None, :, 1])
+        return d.min(axis=1) <= cfg.clutter_radius
+
+    def _guess_slack(self, utime: int) -> float:
+        """After a loss the person may have walked on from where they were last seen, at most
+        at `reacquire_speed`; the scenario's start guess does not age."""
+        if self.last_detection_utime is None:
+            return 0.0
+        return self.config.reacquire_speed * max(utime - self.last_detection_utime, 0) * 1e-6
+
+    def taut_length(self, tension: float) -> float:
+        """The taut leash's length l0 + F / k under `tension` [N]."""
+        k = self.config.leash_stiffness
+        return self.leash_length + (max(tension, 0.0) / k if k > 0 else 0.0)
 
     def taut_update(self, utime: int, robot_xy: tuple[float, float], tension: float) -> bool:
         """Pseudo-measurement ||p - robot|| = l0 + F / k (the leash is taut); True if applied."""
@@ -167,8 +212,7 @@ class PersonTracker:
             return False
         h = np.zeros((1, 4))
         h[0, :2] = r / dist
-        k = self.config.leash_stiffness
-        length = self.leash_length + (max(tension, 0.0) / k if k > 0 else 0.0)
+        length = self.taut_length(tension)
         # Linearised at the prediction: z_lin = length - h(x) + H x.
         z = np.array([length - dist + float((h @ self.kf.x)[0, 0])])
         self.kf.update(z, R=np.array([[self.config.taut_std**2]]), H=h)
@@ -187,6 +231,30 @@ class PersonTracker:
         if self.hits < cfg.confirm_hits:
             return TENTATIVE
         return COASTING if age > cfg.coast_after else TRACKING
+
+    def describe(self, utime: int) -> str:
+        """What the tracker is doing, for a person watching the status."""
+        state = self.state(utime)
+        if state == NONE:
+            return "looking for the person"
+        age = (
+            math.inf
+            if self.last_detection_utime is None
+            else (utime - self.last_detection_utime) * 1e-6
+        )
+        if state == LOST:
+            x, y = self.last_position() or (math.nan, math.nan)
+            return f"person lost {age:.1f} s ago near ({x:.2f}, {y:.2f}); searching on the leash"
+        if state == TENTATIVE:
+            verb = "re-acquiring" if self.losses else "acquiring"
+            return f"{verb} the person: {self.hits} of {self.config.confirm_hits} detections"
+        return "tracking" if state == TRACKING else f"coasting {age:.1f} s without a detection"
+
+    def last_position(self) -> tuple[float, float] | None:
+        """Where the person was last believed to be (the filter's state, or the guess)."""
+        if self.utime is not None and (self.started or self.last_detection_utime is not None):
+            return float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
+        return self.guess
 
     def estimate(self, utime: int) -> PersonEstimate:
         """The track predicted to `utime` (the filter itself is not changed; a time before the
