@@ -19,6 +19,7 @@ from perception.person_detection import (
     CameraIntrinsics,
     FloorFrame,
     PersonDetector,
+    cut_edges,
     decode_depth_png,
     fit_floor,
 )
@@ -70,6 +71,7 @@ def main(argv: Sequence[str] | None) -> int:
             "floor_xy": [round(float(d.x), 3), round(float(d.y), 3)],
             "visible_area": round(float(d.area), 3),
             "width": round(float(d.width), 3),
+            "cut": cut_edges(d.cut),  # image edges (or "occluded") cutting the visible body
         }
         for d in result.detections
     ]

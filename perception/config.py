@@ -33,6 +33,7 @@ class DetectionConfig:
     min_cut_top: float = 0.5  # lowest visible top of a person cut by the image's top edge [m]
     min_cut_width: float = 0.1  # a cut person shows at least this width per height (a leg) [m]
     min_cut_area: float = 0.04  # ... and at least this visible surface [m^2]
+    min_cut_columns: int = 4  # ... over at least this many (subsampled) image columns [-]
     occluder_margin: float = 0.2  # a surface this much nearer beside a body hides part of it [m]
     max_top: float = 2.3  # tallest person [m]
     max_bottom: float = 0.5  # a person stands on the floor: lowest point below this [m]

@@ -452,9 +452,7 @@ class PersonDetector:
             return None
         if bottom > cfg.max_bottom and not cut & CUT_BOTTOM:
             return None
-        # Uncut, the whole body shows; cut, a person's width over the height that shows.
-        shown = cfg.min_cut_width * (top - bottom)
-        if total < (max(cfg.min_cut_area, shown) if cut else cfg.min_area):
+        if total < (cfg.min_cut_area if cut else cfg.min_area):
             return None
         w = pts.area / total
         mx, my = float(w @ pts.x), float(w @ pts.y)
@@ -465,6 +463,18 @@ class PersonDetector:
         width = float(along.max() - along.min())
         if width > cfg.max_width:
             return None
+        # Uncut, the whole body shows; cut, at least a leg's width over the height that shows:
+        # seen face on (surface / height) or obliquely, as beside an occluder (the footprint,
+        # less what the depth noise, +-2 std, spreads it by).
+        # Farther than where that noise reaches a leg's width, a part of a body is not told
+        # from clutter.
+        if cut:
+            depth = float(w @ pts.depth)
+            spread = 4.0 * cfg.depth_noise * depth * depth
+            if spread > cfg.min_cut_width or np.unique(pts.col).size < cfg.min_cut_columns:
+                return None
+            if max(total / max(top - bottom, 1e-3), width - spread) < cfg.min_cut_width:
+                return None
         if self._flat(pts, along):
             return _PLANAR
         rx, ry = mx - camera_xy[0], my - camera_xy[1]
