@@ -189,7 +189,8 @@ def test_cli_prints_five_people_as_json():
     doc = json.loads(out.stdout)
     assert doc["count"] == 5 and len(doc["people"]) == 5
     assert all(len(p["position_camera"]) == 3 and p["height"] > 1.3 for p in doc["people"])
-    assert sum(p["cut"] == ["occluded"] for p in doc["people"]) == 1  # one stands beside a nearer one
+    # One of the five stands beside a nearer one, partly hidden.
+    assert sum(p["cut"] == ["occluded"] for p in doc["people"]) == 1
 
 
 @needs_data
