@@ -41,7 +41,7 @@ class DetectionConfig:
     max_group_extent: float = 3.0  # a connected footprint longer than this is a wall [m]
     # Flat vertical surfaces are not people: a plane (or two at a corner) at least this wide,
     # within this tolerance of the surface averaged in cells of plane_cell, is rejected.
-    min_plane_width: float = 0.2  # [m]; a leg (0.12-0.15 m) is never judged flat
+    min_plane_width: float = 0.12  # [m]; narrower pieces hold too few cells to judge
     min_corner_face: float = 0.3  # [m]; half a body's visible arc is <= 0.25 m and near flat
     min_corner_angle: float = 1.2  # two faces meet at a corner this sharp, 70 deg (box: 90) [rad]
     plane_tolerance: float = 0.01  # at most [m]; a whole leg's arc leaves 0.22 r, 1.5 cm

@@ -240,15 +240,15 @@ def _surface_cells(
     pts: _Cloud, along: np.ndarray, cell: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The surface averaged in cells `cell` wide along the footprint's major axis and 2 `cell`
-    high: per cell the mean point (K, 3), surface (K,), point count (K,), and column and row
-    index (K,). Cells with fewer than MIN_CELL_POINTS points are left out."""
+    high: per cell the mean point and its `along` (K, 4), surface (K,), point count (K,), and
+    column and row index (K,). Cells with fewer than MIN_CELL_POINTS points are left out."""
     si = np.floor((along - along.min()) / cell).astype(np.int64)
     hi = np.floor((pts.h - pts.h.min()) / (2.0 * cell)).astype(np.int64)
     key = si * (int(hi.max()) + 1) + hi
     keys, inverse, count = np.unique(key, return_inverse=True, return_counts=True)
     weight = np.bincount(inverse, weights=pts.area)
     means = np.stack(
-        [np.bincount(inverse, weights=pts.area * v) / weight for v in (pts.x, pts.y, pts.h)],
+        [np.bincount(inverse, weights=pts.area * v) / weight for v in (pts.x, pts.y, pts.h, along)],
         axis=1,
     )
     ok = count >= MIN_CELL_POINTS
@@ -503,14 +503,16 @@ class PersonDetector:
         noise = 3.0 * cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
 
         def width(sel: np.ndarray) -> float:
-            return float(np.ptp(s[sel]) + 1) * cfg.plane_cell if sel.any() else 0.0
+            """Extent of the cell means along the footprint (the surface's, less a cell)."""
+            return float(np.ptp(means[sel, 3])) if sel.any() else 0.0
 
         def plane(sel: np.ndarray, min_width: float, flat_as: float) -> np.ndarray | None:
             """The normal of a vertical face on the cells `sel` at least `min_width` wide and
-            as flat as a surface `flat_as` wide must be, else None."""
-            if width(sel) < min_width or np.ptp(hi[sel]) < 1:  # (one row of cells: no plane)
+            as flat as cell means spread `flat_as` wide must be, else None."""
+            too_narrow = width(sel) + cfg.plane_cell < min_width
+            if too_narrow or np.ptp(hi[sel]) < 1:  # (one row of cells: no plane)
                 return None
-            rms, normal = _plane_fit(means[sel], weight[sel])
+            rms, normal = _plane_fit(means[sel, :3], weight[sel])
             vertical = abs(float(normal[2])) <= math.sin(cfg.max_plane_tilt)
             return normal if vertical and rms <= self._flatness(flat_as) + noise else None
 

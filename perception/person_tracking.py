@@ -168,7 +168,10 @@ class PersonTracker:
         if d2[k] > cfg.gate_chi2:
             return False
         if self.hits >= cfg.confirm_hits:  # seen beside the confirmed person: not the person
-            self.clutter.extend((utime, float(x), float(y)) for x, y in np.delete(cand, k, 0))
+            others = np.delete(cand, k, 0)
+            # (not a piece of the person split off: that lies right beside them)
+            others = others[np.hypot(*(others - cand[k]).T) > 2.0 * cfg.clutter_radius]
+            self.clutter.extend((utime, float(x), float(y)) for x, y in others)
             del self.clutter[: -cfg.clutter_points]
         self.kf.update(cand[k])
         self._clamp_speed()
