@@ -493,14 +493,14 @@ class PersonDetector:
     def _flat(self, pts: _Cloud, along: np.ndarray) -> bool:
         """True if one vertical plane at least `min_plane_width` wide, or two meeting at a
         corner, one at least `min_corner_face` wide, explain the surface: within `_flatness`,
-        plus the depth noise left in them, of its cell means."""
+        plus (in quadrature) the depth noise left in them, of its cell means."""
         cfg = self.config
         means, weight, count, s, hi = _surface_cells(pts, along, cfg.plane_cell)
         if len(means) < 4:
             return False
         # The noise left in a cell mean: depth_noise z^2 per point, averaged over the cell.
         depth = float(np.average(pts.depth, weights=pts.area))
-        noise = 3.0 * cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
+        noise = 2.0 * cfg.depth_noise * depth * depth / math.sqrt(float(np.mean(count)))
 
         def width(sel: np.ndarray) -> float:
             """Extent of the cell means along the footprint (the surface's, less a cell)."""
@@ -514,7 +514,9 @@ class PersonDetector:
                 return None
             rms, normal = _plane_fit(means[sel, :3], weight[sel])
             vertical = abs(float(normal[2])) <= math.sin(cfg.max_plane_tilt)
-            return normal if vertical and rms <= self._flatness(flat_as) + noise else None
+            # Noise adds to a flat surface's RMS in quadrature; 2 std of it are allowed.
+            flat = rms <= math.hypot(self._flatness(flat_as), noise)
+            return normal if vertical and flat else None
 
         everything = np.ones(len(s), dtype=bool)
         if plane(everything, cfg.min_plane_width, width(everything)) is not None:
