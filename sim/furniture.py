@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from core.occupancy_map import OccupancyGrid
+from domain.occupancy_map import OccupancyGrid
 from sim.camera import Panel, box_panels
 
 KINDS = ("door", "partition", "cabinet")

@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 import pytest
 
-from core.occupancy_map import OccupancyGrid
-from core.se2 import transform_points
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import transform_points
 from perception.person_detection import (
     CUT_BOTTOM,
     CUT_LEFT,
