@@ -91,6 +91,7 @@ from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
+OUT_OF_TIME = "Maximum_WallTime_Exceeded"  # IPOPT's status at its wall-clock limit
 GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
 
 
@@ -439,7 +440,11 @@ class MpcBase:
             result.status = 1
             result.reason = f"plan intrudes {intrusion:.3f} m on an obstacle"
         if result.status != STATUS_OK:
-            self._prev = None
+            if not result.details.get("out_of_time"):
+                # A solve stopped by the clock (real time only) says nothing against the last
+                # good plan: it keeps warm-starting, where a cold start would miss the clock
+                # again on a loaded machine (measured: plans failed for tens of seconds).
+                self._prev = None
             return self._fail(q, mode_now, u_exec, result.reason, start, result)
         if realtime and result.solve_time_ms > 1e3 * self.deadline_s:
             # Too late to publish, but a valid solution: it still warm-starts the next solve.
@@ -889,6 +894,8 @@ class FastLocalPlanner(MpcBase):
             iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
                 reasons.append(str(stats["return_status"]))
+                if reasons[-1] == OUT_OF_TIME:
+                    break  # the deadline has passed: no time for other schedules
                 failed.append(schedule)
                 continue
             cost = float(sol["f"])
@@ -904,7 +911,9 @@ class FastLocalPlanner(MpcBase):
         self._failed = failed
         if best is None:
             reason = "solver failed: " + ", ".join(reasons)
-            return LocalPlanResult.failed(self.name, reason, iters)
+            result = LocalPlanResult.failed(self.name, reason, iters)
+            result.details["out_of_time"] = OUT_OF_TIME in reasons
+            return result
         best.iterations = iters
         best.details["schedules_tried"] = tried
         self._prev = _Previous(

@@ -224,6 +224,19 @@ def test_wall_clock_limits_apply_in_real_time_only(grid):
     assert late.status == STATUS_SAFE_STOP
 
 
+def test_a_solve_stopped_by_the_clock_keeps_the_warm_start(grid):
+    """Real time: IPOPT stopped at its wall-clock limit is a safe stop, but the last good
+    plan still warm-starts the next solve (a cold start would miss the clock again)."""
+    planner = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=1e-6), SAFE)
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    cold = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
+    stopped = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.1, realtime=True)
+    assert stopped.status == STATUS_SAFE_STOP and "WallTime" in stopped.reason
+    warm = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.2)
+    assert warm.status == STATUS_OK and warm.iterations < cold.iterations
+
+
 def test_same_inputs_give_bit_identical_plans_whatever_ran_before(grid):
     q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
     ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
