@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shutil
 import subprocess
 import tempfile
 from collections.abc import Sequence
@@ -114,6 +115,9 @@ def main(argv: Sequence[str] | None) -> int:
     ap = parser("planning.mpc_codegen", __doc__.splitlines()[0])
     ap.add_argument("--scenarios-dir", default=str(ROOT / "scenarios"), help="[scenarios/]")
     args = ap.parse_args(argv)
+    if shutil.which("gcc") is None:
+        print("local MPC: no gcc, nothing compiled (the planner interprets the NLP)")
+        return 0
     # The defaults, and every bundled scenario's planner (most share the defaults' NLP).
     setups = [(ModelParams(), PlanningConfig(), ControlConfig())]
     for path in sorted(Path(args.scenarios_dir).glob("*/scenario.yaml")):

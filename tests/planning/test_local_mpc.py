@@ -4,6 +4,7 @@ fixed states, the modes switch where the guards say, and every failure is a safe
 from __future__ import annotations
 
 import math
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -33,6 +34,7 @@ PARAMS = ModelParams()
 CFG = LocalMpcConfig()  # solves outside real-time mode have iteration budgets only
 SAFE = SafePlanConfig()
 CONTROL = ControlConfig()
+NEEDS_GCC = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc: nothing compiled")
 
 
 @pytest.fixture(scope="module")
@@ -279,6 +281,7 @@ def test_the_plan_follows_the_references_time_stamps(grid, fast):
     assert bad.status == STATUS_SAFE_STOP and "times" in bad.reason
 
 
+@NEEDS_GCC
 def test_the_build_time_library_plans_what_the_interpreted_nlp_does(grid, fast):
     """`make mpc` compiles the NLP (planning.mpc_codegen); the planner loads the library of
     the NLP it builds, and plans as the interpreted NLP does up to rounding."""
@@ -297,6 +300,7 @@ def test_the_build_time_library_plans_what_the_interpreted_nlp_does(grid, fast):
         np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
 
 
+@NEEDS_GCC
 def test_a_library_of_another_nlp_is_refused_with_one_log_line(fast, tmp_path, caplog):
     """A library named after this NLP but computing another one (stale, or corrupt) is
     refused, said once; the planner then uses the interpreted NLP."""
