@@ -72,10 +72,11 @@ class LocalMpcConfig:
     # NLP; without it, or False, CasADi interprets the same NLP (several times slower)
     compiled: bool = True
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
-    # A schedule that failed at the previous solve is tried again with this few: in the
-    # guided loop one failed 30 iterations at every solve for 2 s at the side door while the
-    # next candidate converged in 2-4; a solvable one takes fewer [-]
-    retry_max_iterations: int = 5
+    # A schedule that failed at the previous solve is tried again with this many. Fewer (5)
+    # cut a 30-iteration tail seen for 2 s at the side door, but on paper_doorway seed 0 the
+    # pair then passed the side door without its slack phase (success, 53.0 s): off until
+    # that is understood [-]
+    retry_max_iterations: int = 30
     # A cold start (first solve, or after a failure) needs more: with the input-rate bounds,
     # 37 iterations from a slack pair short of its goal and 64 to back a taut robot up
     # toward its person were measured (a 30-iteration cap once failed forever). A late cold

@@ -27,14 +27,13 @@ Choices, and why:
 - Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
   `realtime` (multi-process), so lockstep plans depend on their inputs alone.
 - Solver: IPOPT, warm-started (primal and dual) from the previous plan shifted in time.
-  Where its time went, measured on the guided loop (bench.local_planning): the exact
-  Hessian of the Lagrangian (RK4 shooting differentiated twice, 67k SX instructions, ~2 ms
-  a call) was most of each iteration, and a mode schedule that could not be met failed its
-  30 iterations at every solve before the next candidate converged in 2-4. So the NLP's
-  functions are C compiled at build time (`make mpc`, `planning.mpc_codegen`; the
-  interpreted NLP when no library matches), and a schedule that failed at the last solve
-  is retried with a few iterations only. A Gauss-Newton Hessian for warm starts (the
-  cost's, constant: `gauss_newton_hessian`) is an option, off: it changed the side-door
+  Where its time goes (CPU time on the guided loop; wall-clock profiles under load blamed
+  the exact Hessian): a warm solve of ~4 iterations is ~16 ms, ~3 ms of it Python around
+  the solve, nearly all the rest IPOPT with MUMPS. The NLP's functions are C compiled at
+  build time (`make mpc`, `planning.mpc_codegen`; the interpreted NLP when no library
+  matches), a measured 0-10 % gain. A schedule that failed at the last solve can be retried
+  with fewer iterations (`retry_max_iterations`, off by default). A Gauss-Newton Hessian
+  for warm starts (`gauss_newton_hessian`) is an option, off: it changed the side-door
   manoeuvre of paper_doorway into a collision of the person with the jamb. FATROP (in CasADi)
   was measured too: ~3x less time per iteration than IPOPT, but from a warm start it took
   ~3x the iterations (it takes no multipliers) and its restoration phase ran to seconds on
