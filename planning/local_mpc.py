@@ -27,14 +27,13 @@ Choices, and why:
 - Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
   `realtime` (multi-process), so lockstep plans depend on their inputs alone.
 - Solver: IPOPT, warm-started (primal and dual) from the previous plan shifted in time.
-  Where its time went, measured on the guided loop (bench.local_planning): the exact
-  Hessian of the Lagrangian (RK4 shooting differentiated twice, 67k SX instructions, ~2 ms
-  a call) was most of each iteration, and a mode schedule that could not be met failed its
-  30 iterations at every solve before the next candidate converged in 2-4. So the NLP's
-  functions are C compiled at build time (`make mpc`, `planning.mpc_codegen`; the
-  interpreted NLP when no library matches), and a schedule that failed at the last solve
-  is retried with a few iterations only. A Gauss-Newton Hessian for warm starts (the
-  cost's, constant: `gauss_newton_hessian`) is an option, off: it changed the side-door
+  Where its time goes (CPU time on the guided loop; wall-clock profiles under load blamed
+  the exact Hessian): a warm solve of ~4 iterations is ~16 ms, ~3 ms of it Python around
+  the solve, nearly all the rest IPOPT with MUMPS. The NLP's functions are C compiled at
+  build time (`make mpc`, `planning.mpc_codegen`; the interpreted NLP when no library
+  matches), a measured 0-10 % gain. A schedule that failed at the last solve can be retried
+  with fewer iterations (`retry_max_iterations`, off by default). A Gauss-Newton Hessian
+  for warm starts (`gauss_newton_hessian`) is an option, off: it changed the side-door
   manoeuvre of paper_doorway into a collision of the person with the jamb. FATROP (in CasADi)
   was measured too: ~3x less time per iteration than IPOPT, but from a warm start it took
   ~3x the iterations (it takes no multipliers) and its restoration phase ran to seconds on
@@ -91,6 +90,7 @@ from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
+OUT_OF_TIME = "Maximum_WallTime_Exceeded"  # IPOPT's status at its wall-clock limit
 GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
 
 
@@ -439,7 +439,11 @@ class MpcBase:
             result.status = 1
             result.reason = f"plan intrudes {intrusion:.3f} m on an obstacle"
         if result.status != STATUS_OK:
-            self._prev = None
+            if not result.details.get("out_of_time"):
+                # A solve stopped by the clock (real time only) says nothing against the last
+                # good plan: it keeps warm-starting, where a cold start would miss the clock
+                # again on a loaded machine (measured: plans failed for tens of seconds).
+                self._prev = None
             return self._fail(q, mode_now, u_exec, result.reason, start, result)
         if realtime and result.solve_time_ms > 1e3 * self.deadline_s:
             # Too late to publish, but a valid solution: it still warm-starts the next solve.
@@ -889,6 +893,8 @@ class FastLocalPlanner(MpcBase):
             iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
                 reasons.append(str(stats["return_status"]))
+                if reasons[-1] == OUT_OF_TIME:
+                    break  # the deadline has passed: no time for other schedules
                 failed.append(schedule)
                 continue
             cost = float(sol["f"])
@@ -904,7 +910,9 @@ class FastLocalPlanner(MpcBase):
         self._failed = failed
         if best is None:
             reason = "solver failed: " + ", ".join(reasons)
-            return LocalPlanResult.failed(self.name, reason, iters)
+            result = LocalPlanResult.failed(self.name, reason, iters)
+            result.details["out_of_time"] = OUT_OF_TIME in reasons
+            return result
         best.iterations = iters
         best.details["schedules_tried"] = tried
         self._prev = _Previous(

@@ -4,6 +4,7 @@ fixed states, the modes switch where the guards say, and every failure is a safe
 from __future__ import annotations
 
 import math
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -33,6 +34,7 @@ PARAMS = ModelParams()
 CFG = LocalMpcConfig()  # solves outside real-time mode have iteration budgets only
 SAFE = SafePlanConfig()
 CONTROL = ControlConfig()
+NEEDS_GCC = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc: nothing compiled")
 
 
 @pytest.fixture(scope="module")
@@ -224,6 +226,19 @@ def test_wall_clock_limits_apply_in_real_time_only(grid):
     assert late.status == STATUS_SAFE_STOP
 
 
+def test_a_solve_stopped_by_the_clock_keeps_the_warm_start(grid):
+    """Real time: IPOPT stopped at its wall-clock limit is a safe stop, but the last good
+    plan still warm-starts the next solve (a cold start would miss the clock again)."""
+    planner = FastLocalPlanner(PARAMS, LocalMpcConfig(deadline_s=1e-6), SAFE)
+    q = np.array([4.0, 4.7, 0.0, 0.0, 1.2])
+    ref = line(q, np.array([7.5, 4.7, 0.0, 0.0, 1.2]))
+    cold = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
+    stopped = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.1, realtime=True)
+    assert stopped.status == STATUS_SAFE_STOP and "WallTime" in stopped.reason
+    warm = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.2)
+    assert warm.status == STATUS_OK and warm.iterations < cold.iterations
+
+
 def test_same_inputs_give_bit_identical_plans_whatever_ran_before(grid):
     q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
     ref = line(q, np.array([10.0, 4.7, 0.0, 0.0, 1.2]))
@@ -266,6 +281,7 @@ def test_the_plan_follows_the_references_time_stamps(grid, fast):
     assert bad.status == STATUS_SAFE_STOP and "times" in bad.reason
 
 
+@NEEDS_GCC
 def test_the_build_time_library_plans_what_the_interpreted_nlp_does(grid, fast):
     """`make mpc` compiles the NLP (planning.mpc_codegen); the planner loads the library of
     the NLP it builds, and plans as the interpreted NLP does up to rounding."""
@@ -284,6 +300,7 @@ def test_the_build_time_library_plans_what_the_interpreted_nlp_does(grid, fast):
         np.testing.assert_allclose(a.inputs, b.inputs, atol=1e-6)
 
 
+@NEEDS_GCC
 def test_a_library_of_another_nlp_is_refused_with_one_log_line(fast, tmp_path, caplog):
     """A library named after this NLP but computing another one (stale, or corrupt) is
     refused, said once; the planner then uses the interpreted NLP."""
