@@ -15,6 +15,7 @@ import heapq
 import json
 import math
 import os
+import re
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -298,9 +299,10 @@ class LockstepFaultRun:
                 goal_sent = True
                 mission.change_goal(_goal_for(fault.value, scenario, self.grid))
             if fault.at_s <= t <= fault.at_s + fault.duration_s + AFTER_S:
-                problems = mission.peer_problems()
-                if problems and "; ".join(problems) not in seen:
-                    seen.append("; ".join(problems))
+                for phrase in mission.peer_problems():
+                    # one entry per kind of message: "lost 0.5 s ago" and "lost 2.5 s ago" are one
+                    if _shape(phrase) not in {_shape(s) for s in seen}:
+                        seen.append(phrase)
             rt.run_for(0.1, stop=self._done)
         rt.run_for(END_WATCH_S)
         rt.stop()
@@ -318,7 +320,7 @@ class LockstepFaultRun:
             outcome_reason=mission.outcome_reason,
             processes_ended="yes (one process)",
             metrics_written=(run_dir / "metrics.json").exists() and bool(metrics),
-            status_seen=seen[:3],
+            status_seen=seen[:STATUS_KINDS],
             tampered=rt.tampered,
             injected=self.injector.sent,
             collisions=metrics.get("robot_collisions", 0) + metrics.get("person_collisions", 0),
@@ -355,6 +357,15 @@ def run_lockstep_fault(
     """One mission with `fault`; returns the table's row (see bench.faults). With `until_s`
     the mission is cut at that mission time (tests judge the fault, not the arrival)."""
     return LockstepFaultRun(scenario, seed).finish(fault, run_dir, until_s)
+
+
+STATUS_KINDS = 12  # distinct status phrases a row keeps, in the order they were first seen
+
+
+def _shape(phrase: str) -> str:
+    """A status phrase with its numbers blanked, so that a counter or an age ticking does not
+    make every heartbeat a new message."""
+    return re.sub(r"-?\d+(\.\d+)?", "#", phrase)
 
 
 def judge(fault: Fault, truth, grid: OccupancyGrid, scenario: Scenario, run_dir: Path) -> dict:

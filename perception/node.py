@@ -173,7 +173,10 @@ class PerceptionNode(Node):
         (x0, y0, yaw0), (x1, y1, yaw1) = last[2], self.odom
         moved = max(math.hypot(x1 - x0, y1 - y0), abs(math.remainder(yaw1 - yaw0, 2 * math.pi)))
         if moved < FROZEN_SCAN_MOTION:
-            return ""  # a still robot in a noiseless world may well see the same scan again
+            # A still robot in a noiseless world may well see the same scan again: no new
+            # evidence either way, so the last scan's verdict stands (a stuck driver stays
+            # named once the robot it stopped stands still).
+            return self.lidar_fault
         return f"frozen: scan identical to the last one after {moved:.2f} m (or rad) of motion"
 
     def on_tension(self, msg: leash_tension_lcmt) -> None:
@@ -327,11 +330,15 @@ class PerceptionNode(Node):
         return NodeState.RUNNING if est.valid and not self.lidar_fault else NodeState.DEGRADED
 
     def _reason(self, est: HybridEstimate | None, track: int, now: int) -> str:
-        if est is None or est.valid:
-            return ""
-        if track in (TRACKING, COASTING):
-            return est.reason
-        return f"{est.reason}: {self.tracker.describe(now)}"
+        """Why perception is degraded: a sensor fault first (the cause), then what the hybrid
+        state lacks and, when the person is not tracked, what the tracker is doing."""
+        parts = [f"lidar_scan: {self.lidar_fault}"] if self.lidar_fault else []
+        if est is not None and not est.valid:
+            if track in (TRACKING, COASTING):
+                parts.append(est.reason)
+            else:
+                parts.append(f"{est.reason}: {self.tracker.describe(now)}")
+        return "; ".join(parts)
 
     def status_detail(self) -> dict:
         now = self.now_utime()
