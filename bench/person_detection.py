@@ -42,7 +42,13 @@ from lcmtypes.human_state_lcmt import human_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 from perception.node import PerceptionNode
-from perception.person_detection import CameraIntrinsics, FloorFrame, PersonDetector, fit_floor
+from perception.person_detection import (
+    CameraIntrinsics,
+    FloorFrame,
+    PersonDetector,
+    fit_floor,
+    mapped_wall_distance,
+)
 from runtime.lockstep import LockstepRuntime
 from runtime.node import Node
 from sim.camera import DepthCamera
@@ -100,11 +106,7 @@ def _bench_sim(
     for png, intr, floor, robot, person, grid in frames:
         depth = png if from_png else cv2.imdecode(np.frombuffer(png, np.uint8), -1)
 
-        def keep(x, y, robot=robot, grid=grid):
-            w = transform_points(robot, np.stack([x, y], axis=1))
-            return grid.distance_at(w[:, 0], w[:, 1]) > det.config.map_clearance
-
-        k = keep if with_map else None
+        k = mapped_wall_distance(grid, robot) if with_map else None
         times += time_calls(lambda d=depth, i=intr, f=floor, k=k: det.detect(d, i, f, k), repeats)
         result = det.detect(depth, intr, floor, k)
         counts.append(len(result.detections))
@@ -181,10 +183,7 @@ def _bench_clutter(det: PersonDetector, frames: list[dict]) -> dict:
     for f in frames:
         robot, grid = f["robot"], f["grid"]
 
-        def keep(x, y, robot=robot, grid=grid):
-            w = transform_points(robot, np.stack([x, y], axis=1))
-            return grid.distance_at(w[:, 0], w[:, 1]) > det.config.map_clearance
-
+        keep = mapped_wall_distance(grid, robot)
         times += time_calls(
             lambda f=f, k=keep: det.detect(f["person"], f["intr"], f["floor"], k), 1, 0
         )

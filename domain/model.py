@@ -69,12 +69,17 @@ class ModelParams:
     max_lateral_speed: float = 0.4  # |vy| [m/s]
     max_yaw_rate: float = 1.2  # |omega| [rad/s]
     min_leash: float = 0.5  # the robot never comes closer to the person than this [m]
+    # Taut, the person may trail up to this much beyond l0: leash and arm give under the pull
+    # (the top of the tension band at full speed, ~140 N, over ~450 N/m) [m]
+    max_stretch: float = 0.3
 
     def __post_init__(self) -> None:
         if len(self.alpha) != 4 or not all(0.0 <= a <= 1.5 for a in self.alpha):
             raise ValueError(f"alpha must be 4 values in [0, 1.5], got {self.alpha}")
         if self.leash_length <= self.min_leash:
             raise ValueError("leash_length must exceed min_leash")
+        if self.max_stretch < 0.0:
+            raise ValueError("max_stretch must be >= 0")
 
     @property
     def system_length(self) -> float:

@@ -50,7 +50,14 @@ class DetectionConfig:
     max_plane_tilt: float = 0.26  # a plane whose normal is within this of horizontal [rad]
     depth_noise: float = 0.002  # sensor depth noise std / z^2 (D435, Kinect ~0.0015) [1/m]
     depth_bias: float = 0.177  # axis behind the visible centroid: pi/4 r, cylinder r 0.225 [m]
-    map_clearance: float = 0.15  # the node drops points this close to mapped walls [m]
+    body_half_width: float = 0.225  # the axis lies this far inside a silhouette edge [m]
+    # Points this close to mapped walls do not find people (remnants of walls seen with the
+    # localization's error would); those farther than `wall_surface` (a cell's half diagonal
+    # and 2.5 cm of pose and depth error) still count in the position of a person beside them,
+    # within `beside_reach` of the rest of the body (a body's width less a leg's).
+    map_clearance: float = 0.15  # [m]
+    wall_surface: float = 0.06  # [m]
+    beside_reach: float = 0.35  # [m]
 
     def __post_init__(self) -> None:
         if self.max_columns < 16:

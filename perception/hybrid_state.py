@@ -2,9 +2,11 @@
 
 q = (x, y, theta, phi, l) from the localized robot pose and the tracked person: the leash unit
 vector e_l = (cos(theta - phi), sin(theta - phi)) points from the person to the robot, so
-psi = atan2(y - y_h, x - x_h), phi = theta - psi (0 = straight behind) and l = |x - x_h|,
-clipped to l0 (and set to l0 when taut: the model's taut mode has l = l0). This inverts
-`domain.model.person_position`.
+psi = atan2(y - y_h, x - x_h), phi = theta - psi (0 = straight behind) and l = |x - x_h|:
+at most l0 when slack; when taut at least l0 (the model's taut mode has l = l0, a shorter
+measurement is noise) and at most l0 + max_stretch, the person trailing where leash and arm
+give under the pull. This inverts `domain.model.person_position`, so the person is where it
+was measured: clipped to l0, a person trailing 0.15 m was reported 0.15 m nearer the robot.
 
 The mode comes from the load cell, low-pass filtered, against F_bar with a hysteresis band
 (taut above F_bar + h, slack below F_bar - h), and from the geometry: taut also needs the person
@@ -113,7 +115,8 @@ def hybrid_estimate(
     fresh_tension = t_age <= config.tension_max_age
     m = mode.update(tension.value if fresh_tension else None, l if math.isfinite(l) else None)
     if math.isfinite(l):
-        l = model.leash_length if m == TAUT else min(l, model.leash_length)
+        l0 = model.leash_length
+        l = min(max(l, l0), l0 + model.max_stretch) if m == TAUT else min(l, l0)
     pose_age = math.inf if pose_fix_utime is None else (utime - pose_fix_utime) * 1e-6
     reasons = []
     if robot is None or not pose_ok:

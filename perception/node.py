@@ -39,7 +39,12 @@ from perception.hybrid_state import (
     hybrid_estimate,
 )
 from perception.localization import STATUS_LOST, STATUS_OK, LocalizationResult, Localizer
-from perception.person_detection import CameraIntrinsics, FloorFrame, PersonDetector
+from perception.person_detection import (
+    CameraIntrinsics,
+    FloorFrame,
+    PersonDetector,
+    mapped_wall_distance,
+)
 from perception.person_tracking import (
     COASTING,
     LOST,
@@ -214,14 +219,8 @@ class PerceptionNode(Node):
             return ""
         robot = pose.pose
         floor = FloorFrame.from_gimbal(msg.pan, msg.tilt, self.mount)
-        clearance = self.config.detection.map_clearance
-        grid = self.grid
-
-        def off_the_walls(bx: np.ndarray, by: np.ndarray) -> np.ndarray:
-            world = transform_points(robot, np.stack([bx, by], axis=1))
-            return grid.distance_at(world[:, 0], world[:, 1]) > clearance
-
-        result = self.detector.detect(bytes(msg.png), camera, floor, off_the_walls)
+        walls = mapped_wall_distance(self.grid, robot)
+        result = self.detector.detect(bytes(msg.png), camera, floor, walls)
         if not result.ok:
             return result.status
         body = np.array([[d.x, d.y] for d in result.detections]).reshape(-1, 2)

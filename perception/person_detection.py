@@ -7,7 +7,12 @@ Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few m
    gimbal and mount extrinsics of `depth_image_lcmt` (floor frame = body frame), a known floor
    plane in the camera frame (the real frames), a level camera at a known height, or a plane
    fitted by RANSAC.
-3. Remove the floor and the ceiling (a height band), optionally mapped structure (`keep`).
+3. Remove the floor and the ceiling (a height band), and, given the distance to mapped walls,
+   the points near them (`map_clearance`). Those not on a wall's surface itself
+   (`wall_surface`) are kept aside: beside a wall they are the body's side nearest to it, which
+   step 5 adds back to the position of a person found next to them. Without that, a person
+   passing a door jamb is placed up to 0.13 m away from it (measured on `paper_doorway`), and
+   the planner, believing the person clear, pulls them into the jamb.
 4. Accumulate the *visible surface* of the remaining points on a floor grid: each pixel
    contributes its footprint (z/fx)(z/fy), so the map does not depend on the distance and area
    thresholds are in m^2. Connected components (OpenCV) are objects; components longer than
@@ -25,8 +30,9 @@ Pipeline (each step is a few vectorised passes, so a 320x240 frame costs a few m
    noise), and a vertical plane fitted to the cell means (or two, meeting at a corner, as on a
    cabinet seen obliquely) explains them to within half the RMS a body's flattest part of that
    width would leave, plus the remaining noise (a short piece of a body is nearly flat too).
-   The position is the surface centroid pushed `depth_bias` away from the camera, since the
-   camera sees the front of the body, not its axis.
+   The position is the surface centroid (with the points kept aside in step 3 within
+   `beside_reach` of it) pushed `depth_bias` away from the camera, since the camera sees the
+   front of the body, not its axis.
 
 Bad frames (wrong size, non-finite values, nothing valid, undecodable PNG) give an empty result
 with a `status` saying why; nothing here raises on data.
@@ -43,7 +49,11 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from domain.occupancy_map import OccupancyGrid
+from domain.se2 import transform_points
 from perception.config import DetectionConfig
+
+WallDistance = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 # R0 of lcmtypes/depth_image_lcmt.lcm: camera z -> body x, camera x -> -body y, y -> -body z.
 R0 = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -265,14 +275,16 @@ def _plane_fit(points: np.ndarray, weight: np.ndarray) -> tuple[float, np.ndarra
     return math.sqrt(max(float(values[0]), 0.0)), vectors[:, 0]
 
 
-def _occluded(pts: _Cloud, image: np.ndarray, margin: float) -> bool:
-    """True if, on a third of its rows or more, the pixels just beside the cluster's left or
-    right end hold a surface nearer by `margin` (an occluder hiding part of the body)."""
+def _occluded(pts: _Cloud, image: np.ndarray, margin: float) -> tuple[bool, bool]:
+    """(left, right): on a third of its rows or more, the pixels just beside the cluster's
+    left (right) end in the image hold a surface nearer by `margin` (an occluder hiding part
+    of the body on that side)."""
     order = np.lexsort((pts.col, pts.row))
     row, col, depth = pts.row[order], pts.col[order], pts.depth[order]
     _, first, count = np.unique(row, return_index=True, return_counts=True)
     last = first + count - 1
     width = image.shape[1]
+    sides = []
     for ends, step in ((first, -1), (last, 1)):
         r, d = row[ends], depth[ends]
         nearer = np.zeros(len(ends), dtype=bool)
@@ -282,9 +294,29 @@ def _occluded(pts: _Cloud, image: np.ndarray, margin: float) -> bool:
             beside = np.zeros(len(ends), dtype=np.float32)
             beside[inside] = image[r[inside], c[inside]]
             nearer |= (beside > 0) & (beside < d - margin)
-        if 3 * int(nearer.sum()) >= len(ends):
-            return True
-    return False
+        sides.append(3 * int(nearer.sum()) >= len(ends))
+    return sides[0], sides[1]
+
+
+def mapped_wall_distance(grid: OccupancyGrid, robot: tuple[float, float, float]) -> WallDistance:
+    """Distance [m] from body-frame points (x forward, y left) of a robot at `robot` (x, y,
+    theta in the map) to the map's nearest obstacle: what `PersonDetector.detect` needs to
+    tell a person from the mapped walls."""
+
+    def distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        world = transform_points(robot, np.stack([x, y], axis=1))
+        return grid.distance_at(world[:, 0], world[:, 1])
+
+    return distance
+
+
+class _Scene(NamedTuple):
+    """What judging a cluster needs besides its points."""
+
+    image: np.ndarray  # the subsampled depth [m] (0 where out of range)
+    camera_xy: tuple[float, float]  # optical centre in the floor frame [m]
+    beside: _Cloud  # points near mapped walls, which only add to a person's position
+    wall_distance: WallDistance | None
 
 
 class PersonDetector:
@@ -298,10 +330,11 @@ class PersonDetector:
         depth: np.ndarray | bytes,
         camera: CameraIntrinsics,
         floor: FloorFrame,
-        keep: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+        wall_distance: WallDistance | None = None,
     ) -> DetectionResult:
         """People in one frame. `depth` is a raw array (units of camera.depth_scale, 0 = no
-        return) or PNG bytes; `keep(x, y)` may drop floor-frame points (e.g. mapped walls)."""
+        return) or PNG bytes; `wall_distance(x, y)`: distance [m] from floor-frame points to
+        the mapped walls (`mapped_wall_distance`), to leave those walls out."""
         cfg = self.config
         frame, status = _frame_array(depth, camera)
         if frame is None:
@@ -328,14 +361,18 @@ class PersonDetector:
             cols[valid][band],
             zb,
         )
-        if keep is not None and cloud.x.size:
-            cloud = cloud.take(np.asarray(keep(cloud.x, cloud.y), dtype=bool))
+        beside = cloud.take(np.zeros(cloud.x.size, dtype=bool))
+        if wall_distance is not None and cloud.x.size:
+            d = np.asarray(wall_distance(cloud.x, cloud.y), dtype=float)
+            beside = cloud.take((d > cfg.wall_surface) & (d <= cfg.map_clearance))
+            cloud = cloud.take(d > cfg.map_clearance)
         if cloud.x.size == 0:
             return DetectionResult([])
         image = np.zeros(valid.shape, dtype=np.float32)
         image[valid] = z
         image = image.reshape(int(rows[-1]) + 1, int(cols[-1]) + 1)
-        people, candidates, planar = self._cluster(cloud, image, (t[0], t[1]))
+        scene = _Scene(image, (float(t[0]), float(t[1])), beside, wall_distance)
+        people, candidates, planar = self._cluster(cloud, scene)
         out = []
         for x, y, top, a, width, n, cut in people:
             cam = floor.to_camera(np.array([x, y, 0.5 * top]))
@@ -343,11 +380,8 @@ class PersonDetector:
             out.append(Detection(float(x), float(y), float(top), float(a), width, n, xyz, cut))
         return DetectionResult(out, STATUS_OK, candidates, planar)
 
-    def _cluster(
-        self, cloud: _Cloud, image: np.ndarray, camera_xy: tuple[float, float]
-    ) -> tuple[list[tuple], int, int]:
-        """People among the clusters of `cloud`; `image` is the subsampled depth [m] (0 where
-        out of range)."""
+    def _cluster(self, cloud: _Cloud, scene: _Scene) -> tuple[list[tuple], int, int]:
+        """People among the clusters of `cloud`."""
         cfg = self.config
         cell = cfg.cell_size
         px, py = cloud.x, cloud.y
@@ -386,7 +420,7 @@ class PersonDetector:
                 groups = [idx[owner == o] for o in np.unique(owner)]
             for g in groups:
                 candidates += 1
-                person = self._judge(cloud.take(g), image, camera_xy)
+                person = self._judge(cloud.take(g), scene)
                 if person is _PLANAR:
                     planar += 1
                 elif person is not None:
@@ -431,12 +465,12 @@ class PersonDetector:
                     parent[root(b)] = root(a)
         return np.array([root(i) for i in range(n)])
 
-    def _judge(
-        self, pts: _Cloud, image: np.ndarray, camera_xy: tuple[float, float]
-    ) -> tuple | object | None:
+    def _judge(self, pts: _Cloud, scene: _Scene) -> tuple | object | None:
         """(x, y, top, area, width, points, cut) if the cluster looks like a standing person,
-        _PLANAR if it is person-sized but a flat vertical surface, else None."""
-        cfg = self.config
+        _PLANAR if it is person-sized but a flat vertical surface, else None. The position
+        also counts the points beside it near a mapped wall, within `beside_reach`."""
+        cfg, image, beside = self.config, scene.image, scene.beside
+        occluded = _occluded(pts, image, cfg.occluder_margin)
         total = float(pts.area.sum())
         last_row, last_col = image.shape[0] - 1, image.shape[1] - 1
         cut = (
@@ -444,7 +478,7 @@ class PersonDetector:
             | (CUT_BOTTOM if (pts.row == last_row).any() else 0)
             | (CUT_LEFT if (pts.col == 0).any() else 0)
             | (CUT_RIGHT if (pts.col == last_col).any() else 0)
-            | (CUT_OCCLUDED if _occluded(pts, image, cfg.occluder_margin) else 0)
+            | (CUT_OCCLUDED if any(occluded) else 0)
         )
         top, bottom = float(pts.h.max()), float(pts.h.min())
         tall_enough = top >= cfg.min_top or (cut & CUT_TOP and top >= cfg.min_cut_top)
@@ -477,11 +511,64 @@ class PersonDetector:
                 return None
         if self._flat(pts, along):
             return _PLANAR
+        xs, ys = pts.x, pts.y
+        if beside.x.size:
+            near = np.hypot(beside.x - mx, beside.y - my) <= cfg.beside_reach
+            near &= (beside.h >= bottom) & (beside.h <= top)
+            if near.any():
+                a = np.concatenate([pts.area, beside.area[near]])
+                xs, ys = np.concatenate([xs, beside.x[near]]), np.concatenate([ys, beside.y[near]])
+                mx, my = float(a @ xs / a.sum()), float(a @ ys / a.sum())
+        hidden = (occluded[0] or bool(cut & CUT_LEFT), occluded[1] or bool(cut & CUT_RIGHT))
+        mx, my = self._silhouette_centre(xs, ys, (mx, my), hidden, scene)
+        camera_xy = scene.camera_xy
         rx, ry = mx - camera_xy[0], my - camera_xy[1]
         rn = math.hypot(rx, ry)
         if rn > 1e-6:
             mx, my = mx + cfg.depth_bias * rx / rn, my + cfg.depth_bias * ry / rn
         return mx, my, top, total, width, int(pts.x.size), cut
+
+    def _silhouette_centre(
+        self,
+        xs: np.ndarray,
+        ys: np.ndarray,
+        centroid: tuple[float, float],
+        hidden: tuple[bool, bool],
+        scene: _Scene,
+    ) -> tuple[float, float]:
+        """The centroid, moved sideways (across the line of sight) when one side of the body
+        is hidden: by an occluder (a jamb between camera and person), or where points within
+        `wall_surface` of a mapped wall were dropped. The other side's silhouette edge is a
+        true edge of the body, so the axis lies `body_half_width` inside it; the visible part's
+        centroid lies on the seen side, up to 0.1 m off beside a jamb (measured). Moved only
+        toward the hidden side. An image edge cutting the body hides its side too."""
+        cfg = self.config
+        cx, cy = scene.camera_xy
+        rx, ry = centroid[0] - cx, centroid[1] - cy
+        rn = math.hypot(rx, ry)
+        if rn < 1e-6 or xs.size < 2:
+            return centroid
+        lx, ly = -ry / rn, rx / rn  # across the line of sight, to its left
+        side = (xs - cx) * lx + (ys - cy) * ly
+        lo, hi = np.percentile(side, [2.0, 98.0])
+        mid = (centroid[0] - cx) * lx + (centroid[1] - cy) * ly
+        if hi - lo >= 2.0 * cfg.body_half_width:
+            return centroid  # the whole width shows
+        # The image's left is the line of sight's left (no camera roll).
+        hidden_left, hidden_right = hidden
+        if scene.wall_distance is not None:
+            along = rn  # the edges, at the centroid's range
+            edge = np.array([[along, hi + cfg.wall_surface], [along, lo - cfg.wall_surface]])
+            ex = cx + edge[:, 0] * rx / rn + edge[:, 1] * lx
+            ey = cy + edge[:, 0] * ry / rn + edge[:, 1] * ly
+            near = np.asarray(scene.wall_distance(ex, ey), dtype=float) <= cfg.wall_surface
+            hidden_left |= bool(near[0])
+            hidden_right |= bool(near[1])
+        if hidden_left == hidden_right:
+            return centroid  # neither side, or both: no true edge to trust
+        target = lo + cfg.body_half_width if hidden_left else hi - cfg.body_half_width
+        shift = max(target - mid, 0.0) if hidden_left else min(target - mid, 0.0)
+        return centroid[0] + shift * lx, centroid[1] + shift * ly
 
     def _flatness(self, width: float) -> float:
         """RMS [m] below which a surface `width` wide is flat: half what a body's flattest part

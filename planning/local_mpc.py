@@ -421,9 +421,7 @@ class MpcBase:
         if ref_times is None:
             return self._fail(q, mode_now, u_exec, "bad reference times", start)
         mode_now = self._effective_mode(q, mode_now)
-        if mode_now == TAUT:
-            q[4] = self.params.leash_length  # taut means l = l0; the measurement is noisy
-        q[4] = min(q[4], self.params.leash_length)
+        q[4] = self._start_leash(float(q[4]), mode_now)
         if self._selector is None or self._selector.grid is not grid:
             self._selector = ObstacleSelector(grid, self.cfg.obstacles)
             self._prev = None
@@ -460,6 +458,11 @@ class MpcBase:
         if mode == SLACK and self.params.leash_length - q[4] < 0.5 * self.control.max_accel * h**2:
             return TAUT
         return mode
+
+    def _start_leash(self, measured: float, mode: int) -> float:
+        """The leash length l the plan starts from: the model's, l = l0 when taut (the
+        measurement is noisy) and l <= l0 when slack."""
+        return self.params.leash_length if mode == TAUT else min(measured, self.params.leash_length)
 
     def _fail(
         self,
@@ -604,7 +607,8 @@ class MpcBase:
             inputs[k] = u_prev = u
             mode = TAUT if taut else SLACK
             nxt = rk4_step(qk, u, mode, h, p)
-            nxt[4] = p.leash_length if taut else min(max(nxt[4], p.min_leash), p.leash_length)
+            longest = max(p.leash_length, q[4])  # a stretched taut start keeps its l
+            nxt[4] = max(qk[4], p.leash_length) if taut else min(max(nxt[4], p.min_leash), longest)
             states[k + 1] = nxt
             if taut:
                 forces[k] = max(float(tension_model(Q(*qk), U(*u), p)), p.f_bar)
@@ -719,6 +723,17 @@ class FastLocalPlanner(MpcBase):
     def deadline_s(self) -> float:
         return self.cfg.deadline_s
 
+    def _start_leash(self, measured: float, mode: int) -> float:
+        """Taut, the person is planned where they are measured, up to the model's
+        `max_stretch` beyond l0 where leash and arm give under the pull, and keeps that l over
+        the horizon (the sim's person trailed 0.15 m at 60 N through `paper_doorway`'s side
+        door: planned at l0, they stood 0.15 m nearer the robot than in truth, and the jamb
+        they walked into looked clear)."""
+        l0 = self.params.leash_length
+        if mode != TAUT:
+            return min(measured, l0)
+        return min(max(measured, l0), l0 + self.params.max_stretch)
+
     def _build_nlp(self) -> Nlp:
         nlp = build_nlp(
             self.params,
@@ -757,9 +772,10 @@ class FastLocalPlanner(MpcBase):
         f_idx = lay.stage_index(lay.F)
         return np.array(band), np.array(guard), l_idx, f_idx
 
-    def schedule_bounds(self, schedule: np.ndarray) -> tuple:
-        """(lbx, ubx, lbg, ubg) for a mode schedule: taut knots get l = l0, the tension band
-        F_MSE -/+ sigma, F >= F_bar and v . e_l >= 0; slack knots F = 0 and l <= l0. Slack
+    def schedule_bounds(self, schedule: np.ndarray, l_start: float) -> tuple:
+        """(lbx, ubx, lbg, ubg) for a mode schedule from a leash length `l_start`: taut
+        knots get l = l0 (or the stretched l_start they keep), the tension band F_MSE -/+
+        sigma, F >= F_bar and v . e_l >= 0; slack knots F = 0 and l <= l0. Slack
         knots that lead to a taut one straighten the leash: they too keep v . e_l >= 0 (with
         the input-rate bounds, the optimum was otherwise to back up toward the person to
         gain speed for the switch, and a nearly straight leash never straightened)."""
@@ -776,6 +792,7 @@ class FastLocalPlanner(MpcBase):
         ubx[f_idx] = np.where(taut, BIG, 0.0)
         # l_k for k = 1..N follows the mode of the interval ending there.
         lbx[l_idx] = np.where(taut, p.leash_length - L_TOL, p.min_leash)
+        ubx[l_idx] = max(p.leash_length, l_start)
         return lbx, ubx, lbg, ubg
 
     def schedules(
@@ -877,7 +894,7 @@ class FastLocalPlanner(MpcBase):
             solver_k = retry if again and warm is not None else solver
             guess = warm if warm is not None else self._guess(q, along, horizon, schedule, u_now)
             x0 = self._pack_guess(lay, guess, u_now, schedule, t_guess)
-            lbx, ubx, lbg, ubg = self.schedule_bounds(schedule)
+            lbx, ubx, lbg, ubg = self.schedule_bounds(schedule, float(q[4]))
             args = {
                 "x0": x0,
                 "p": self._parameters(q, u_now, along, schedule, horizon, guess[0]),

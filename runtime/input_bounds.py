@@ -44,13 +44,15 @@ def _within(value: float, low: float, high: float) -> bool:
 
 def hybrid_state_check(params: ModelParams) -> Check:
     """The hybrid state as perception builds it: a wrapped bearing, a distance no longer than
-    the leash (a taut leash is exactly l0), slack or taut, a tension the cell can read, ages."""
+    the leash and its stretch (l0 + max_stretch), slack or taut, a tension the cell can read,
+    ages."""
+    longest = params.leash_length + params.max_stretch
 
     def problem(msg: hybrid_state_lcmt) -> str | None:
         if msg.mode not in (0, 1):
             return f"mode {msg.mode} is neither 0 (slack) nor 1 (taut)"
-        if not _within(msg.l, 0.0, params.leash_length):
-            return f"l {msg.l:.3g} m outside [0, {params.leash_length}] (the leash length)"
+        if not _within(msg.l, 0.0, longest):
+            return f"l {msg.l:.3g} m outside [0, {longest:.3g}] (the leash and its stretch)"
         if not _within(msg.phi, -math.pi, math.pi):
             return f"phi {msg.phi:.3g} rad outside [-pi, pi]"
         return _tension_problem(msg.tension) or _age_problem(

@@ -59,7 +59,7 @@ def test_states_perception_can_publish_pass():
 @pytest.mark.parametrize(
     ("fields", "named"),
     [
-        ({"l": PARAMS.leash_length + 0.01}, "l "),
+        ({"l": PARAMS.leash_length + PARAMS.max_stretch + 0.01}, "l "),
         ({"l": -0.1}, "l "),
         ({"mode": 2}, "mode"),
         ({"phi": 3.3}, "phi"),

@@ -99,7 +99,8 @@ def test_valid_only_with_pose_person_and_fresh_tension():
     assert est.l == pytest.approx(1.0) and est.phi == pytest.approx(0.0)
     assert est.pose_age == pytest.approx(0.05) and est.tension_age == pytest.approx(0.01)
     taut = _estimate(person=(-1.25, 0.0))
-    assert taut.mode == TAUT and taut.l == MODEL.leash_length  # clipped to l0
+    assert taut.mode == TAUT and taut.l == pytest.approx(1.25)  # trailing: where it is
+    assert _estimate(person=(-1.15, 0.0)).l == MODEL.leash_length  # taut: at least l0
     assert not _estimate(pose_ok=False).valid
     assert "person" in _estimate(person_ok=False).reason
     stale = _estimate(tension_utime=500_000)

@@ -178,7 +178,8 @@ def test_hybrid_state_matches_the_truth(run):
         assert (m.x, m.y) == pytest.approx(robot[:2], abs=0.05)
         assert m.theta == pytest.approx(robot[2], abs=0.02)
         assert m.phi == pytest.approx(0.0, abs=0.08)  # straight behind
-        assert m.l == pytest.approx(1.2, abs=1e-6)  # taut: l = l0
+        # taut: at least l0, else where the person trails (the pull stretches leash and arm)
+        assert m.l >= 1.2 and m.l == pytest.approx(math.dist(robot[:2], person), abs=0.05)
         assert m.mode == TAUT
         assert m.tension == pytest.approx(59.8, abs=1.0)
         assert m.tension_age <= 0.011 and m.pose_age <= 0.11 and m.person_age <= 0.1

@@ -20,6 +20,7 @@ from perception.person_detection import (
     FloorFrame,
     PersonDetector,
     fit_floor,
+    mapped_wall_distance,
 )
 from sim.camera import DepthCamera
 from sim.config import CameraConfig
@@ -140,11 +141,7 @@ def test_sim_frames_give_the_person_where_it_is(sim_camera, robot, person):
     grid = sim_camera[0]
     png, intr, floor = _render(sim_camera, robot, person, seed=1)
 
-    def off_the_walls(x, y):
-        w = transform_points(robot, np.stack([x, y], axis=1))
-        return grid.distance_at(w[:, 0], w[:, 1]) > 0.15
-
-    result = PersonDetector().detect(png, intr, floor, off_the_walls)
+    result = PersonDetector().detect(png, intr, floor, mapped_wall_distance(grid, robot))
     assert result.ok and len(result.detections) == 1
     d = result.detections[0]
     world = transform_points(robot, np.array([[d.x, d.y]]))[0]

@@ -24,6 +24,7 @@ from perception.person_detection import (
     PersonDetector,
     cut_edges,
     fit_floor,
+    mapped_wall_distance,
 )
 from sim.camera import DepthCamera, Panel, box_panels
 from sim.config import CameraConfig
@@ -62,11 +63,7 @@ def _view(grid, cfg, person, panels, *, aimed: bool, pan_offset: float = 0.0, se
     intr = CameraIntrinsics(cfg.width, cfg.height, cam.fx, cam.fy, cam.cx, cam.cy, 0.001)
     floor = FloorFrame.from_gimbal(pan, tilt, (cfg.mount_x, cfg.mount_y, cfg.mount_z))
 
-    def off_the_walls(x, y):
-        w = transform_points(ROBOT, np.stack([x, y], axis=1))
-        return grid.distance_at(w[:, 0], w[:, 1]) > 0.15
-
-    return png, intr, floor, off_the_walls
+    return png, intr, floor, mapped_wall_distance(grid, ROBOT)
 
 
 def _behind(surface_range: float, cfg: CameraConfig, side: float = 0.0) -> tuple[float, float]:
@@ -89,8 +86,8 @@ def _furniture(person: tuple[float, float]) -> list[Panel]:
 )
 def test_the_person_is_found_among_furniture_from_the_robot(grid, cfg, aimed, surface_range):
     person = _behind(surface_range, cfg)
-    png, intr, floor, keep = _view(grid, cfg, person, _furniture(person), aimed=aimed)
-    result = PersonDetector().detect(png, intr, floor, keep)
+    png, intr, floor, walls = _view(grid, cfg, person, _furniture(person), aimed=aimed)
+    result = PersonDetector().detect(png, intr, floor, walls)
     assert result.ok and len(result.detections) == 1, result
     d = result.detections[0]
     w = transform_points(ROBOT, np.array([[d.x, d.y]]))[0]
@@ -99,18 +96,18 @@ def test_the_person_is_found_among_furniture_from_the_robot(grid, cfg, aimed, su
         assert d.cut & CUT_TOP, cut_edges(d.cut)  # legs and hips only, cut by the top
     if surface_range >= 0.8:  # (nearer, the person fills the view)
         # Without the flat-surface test the panels would be people too.
-        naive = PersonDetector(FLAT_OFF).detect(png, intr, floor, keep)
+        naive = PersonDetector(FLAT_OFF).detect(png, intr, floor, walls)
         assert len(naive.detections) > 1 and result.planar >= 1
 
 
 def test_close_people_are_cut_by_the_edges_they_touch(grid):
     person = _behind(0.4, GIMBAL)
-    png, intr, floor, keep = _view(grid, GIMBAL, person, [], aimed=True)
-    (d,) = PersonDetector().detect(png, intr, floor, keep).detections
+    png, intr, floor, walls = _view(grid, GIMBAL, person, [], aimed=True)
+    (d,) = PersonDetector().detect(png, intr, floor, walls).detections
     assert d.cut & CUT_BOTTOM  # the camera looks up at the torso: the feet are below the view
     for offset, edge in ((0.75, CUT_RIGHT), (-0.75, CUT_LEFT)):  # the gimbal lags by 43 deg
-        png, intr, floor, keep = _view(grid, GIMBAL, person, [], aimed=True, pan_offset=offset)
-        (d,) = PersonDetector().detect(png, intr, floor, keep).detections
+        png, intr, floor, walls = _view(grid, GIMBAL, person, [], aimed=True, pan_offset=offset)
+        (d,) = PersonDetector().detect(png, intr, floor, walls).detections
         assert d.cut & edge, cut_edges(d.cut)
         w = transform_points(ROBOT, np.array([[d.x, d.y]]))[0]
         assert math.hypot(w[0] - person[0], w[1] - person[1]) < 0.25
