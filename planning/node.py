@@ -347,13 +347,14 @@ class PlanningNode(Node):
         if not mon.stalled():
             return
         cfg = self.cfg.progress
+        assert self.goal is not None
         stalled = (
             f"person advanced {mon.advance_in_window():.2f} m along the plan in "
-            f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f})"
+            f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f}), "
+            f"{math.hypot(xh - self.goal.x, yh - self.goal.y):.2f} m from the goal"
         )
         self._stalls_in_a_row += 1
         x, y = mon.point_ahead((float(xh), float(yh)), cfg.avoid_ahead_m)
-        assert self.goal is not None
         # The place ahead is no detour's business when it is the goal itself.
         by_goal = (
             math.hypot(x - self.goal.x, y - self.goal.y) <= cfg.avoid_radius + self.goal.tolerance

@@ -106,11 +106,12 @@ class ProgressMonitor:
         return b1 - b0 if t1 - t0 >= self.cfg.window_s else None
 
     def stalled(self) -> bool:
-        """Less than `min_advance_m` along the plan in the last `window_s`, short of its end."""
+        """Less than `min_advance_m` along the plan in the last `window_s`. At the plan's end
+        too: the monitor is asked only while the goal is not reached, and a person standing
+        level with the end but beside it (the robot on its final pose, the person pulled
+        there on a cut corner) is no nearer to arriving by waiting."""
         advance = self.advance_in_window()
-        if advance is None or self.length - self.best < self.cfg.min_advance_m:
-            return False
-        return advance < self.cfg.min_advance_m
+        return advance is not None and advance < self.cfg.min_advance_m
 
     def point_ahead(self, xy: tuple[float, float], distance: float) -> tuple[float, float]:
         """The first point of the plan's person path beyond the progress so far that lies

@@ -62,10 +62,15 @@ def test_sideways_motion_makes_no_progress_but_forward_motion_does():
     assert not run(mon, np.linspace(3.0, 3.5, n))[-1]  # 0.5 m along: progress
 
 
-def test_near_the_end_of_the_plan_standing_is_arrival_not_a_stall():
+def test_standing_level_with_the_plan_end_but_beside_it_is_a_stall():
+    # The monitor is asked only while the goal is not reached: a person 0.5 m beside the
+    # plan's end (pulled there on a cut corner) is not arriving by standing there.
     mon = ProgressMonitor(CFG)
     mon.reset(straight(3.0))
-    assert not any(run(mon, np.full(round(15.0 / DT), 2.95)))
+    n = round(12.0 / DT)
+    stalled = run(mon, np.full(n, 3.0), np.full(n, 0.5))
+    assert mon.best == pytest.approx(mon.length)
+    assert stalled[-1] and not any(stalled[: round(CFG.window_s / DT) - 1])
 
 
 def test_a_path_folding_back_is_followed_not_short_cut():
