@@ -651,14 +651,21 @@ class MpcBase:
         self, q: np.ndarray, ref: np.ndarray, ref_modes: np.ndarray, ref_times: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """The reference as the knots should follow it: (N+1, 5) states, q_now first, then
-        where the global plan is k dt after the robot's nearest reference point (the last
+        where the global plan is k dt after the pair's nearest reference point (the last
         one is q_target, the path's end near the goal), and the plan's mode at each knot."""
         # Progress is searched near the last match, so that a path passing the same place
         # twice (a slack repositioning) is followed in order; a new reference is searched whole.
         lo, hi = max(self._ref_index - 5, 0), min(self._ref_index + 80, len(ref))
         if id(ref) != self._ref_key:
             self._ref_key, lo, hi = id(ref), 0, len(ref)
-        i0 = lo + int(np.argmin(np.linalg.norm(ref[lo:hi, :2] - q[:2], axis=1)))
+        # The nearest point of the pair, robot and person: the robot's position alone matches
+        # a slack repositioning that ends beside where it began, or the slack leg back beside
+        # the pull before it, to the wrong part of the plan (the robot then went straight for
+        # the plan's end and the person was never pulled; measured on a recovery's plan).
+        ref_person = np.column_stack(person_position(Q(*ref[lo:hi].T)))
+        gap = np.linalg.norm(ref[lo:hi, :2] - q[:2], axis=1)
+        gap += np.linalg.norm(ref_person - np.array(person_position(Q(*q))), axis=1)
+        i0 = lo + int(np.argmin(gap))
         self._ref_index = i0
         n = self.cfg.knots
         t_k = ref_times[i0] + self.cfg.horizon_s * np.arange(1, n + 1) / n

@@ -256,6 +256,28 @@ def test_a_stalled_pair_is_recovered_and_every_recovery_is_counted(tmp_path):
     assert metrics["recoveries"][0]["t"] == node.recoveries[0].t
 
 
+def test_a_pair_on_the_plan_end_with_the_person_beside_the_goal_is_recovered():
+    """The stall of dead_end and goal_by_wall_any_heading: the robot on the plan's final pose,
+    the person 0.5 m beside the goal (level with the plan's end), where the local MPC holds the
+    robot. The node replans from there after 10 s, and the pair follows that plan (a slack
+    repositioning that ends beside where it began, then a pull) toward the goal."""
+    goal = (3.5, 4.0)
+    rt, feeder, node, _plans, paths, _status, _ = run(goal, scenario=SCENARIOS / "dead_end")
+    rt.run_for(0.15)
+    p = paths[-1]
+    feeder.q = np.array([p.x[-1], p.y[-1], p.theta[-1], p.phi[-1] + 0.45, p.l[-1]])
+    d0 = math.dist(person_position(Q(*feeder.q)), goal)
+    assert 0.45 < d0 < 0.6
+    rt.run_for(9.5)
+    assert node.recoveries == []
+    rt.run_for(1.0)
+    assert [r.kind for r in node.recoveries] == ["replan"] and node.replans == 2
+    reason = node.recoveries[0].reason
+    assert "advanced 0.00 m along the plan" in reason and "m from the goal" in reason
+    rt.run_for(5.5)
+    assert math.dist(person_position(Q(*feeder.q)), goal) < d0 - 0.1
+
+
 def test_a_moving_pair_needs_no_recovery():
     rt, feeder, node, *_ = run((16.5, 8.4))
     rt.run_for(12.0)
