@@ -149,6 +149,29 @@ def test_sim_frames_give_the_person_where_it_is(sim_camera, robot, person):
     assert d.height == pytest.approx(1.7, abs=0.1)
 
 
+# paper_doorway's side door, the person pulled past its left jamb (13.8, 5.6) while the robot,
+# in the door, looks back at them (states of a lockstep run that ended on that jamb).
+JAMB_CASES = [
+    ((14.43, 6.31), (13.74, 5.25)),
+    ((14.43, 6.37), (13.74, 5.29)),
+    ((14.41, 6.40), (13.76, 5.32)),
+]
+
+
+@pytest.mark.parametrize(("robot_xy", "person"), JAMB_CASES)
+def test_a_person_beside_a_jamb_is_not_placed_away_from_it(sim_camera, robot_xy, person):
+    # The points within map_clearance of the jamb are the person's own side: dropping them put
+    # the person 0.10-0.13 m away from the jamb, which the planner then took to be clear.
+    robot = (*robot_xy, math.atan2(robot_xy[1] - person[1], robot_xy[0] - person[0]))
+    grid = sim_camera[0]
+    png, intr, floor = _render(sim_camera, robot, person, seed=0)
+    result = PersonDetector().detect(png, intr, floor, mapped_wall_distance(grid, robot))
+    assert len(result.detections) == 1
+    d = result.detections[0]
+    world = transform_points(robot, np.array([[d.x, d.y]]))[0]
+    assert math.hypot(world[0] - person[0], world[1] - person[1]) < 0.06
+
+
 # Not the narrow-passage case: a person 0.3 m from a wall merges with it on the floor grid, and a
 # stub of that wall is then taken for a second person; the node removes mapped walls first.
 @pytest.mark.parametrize(("robot", "person"), CASES[:4] + CASES[5:])
