@@ -10,9 +10,10 @@ Order of work, cheapest first, so that an impossible goal is reported at once:
    not; GOAL_IN_COLLISION when the person has no place there);
 3. the person's 2-D walking distance to it over the inflated map (`planning.person_reach`): no
    wave reaching the start means NO_PASSAGE wide enough for the person;
-4. the search: `lattice` (`planning.lattice_planner`) or an OMPL planner
-   (`planning.ompl_planner`, `rrtconnect` the default); UNREACHABLE when it finds nothing
-   within its budget.
+4. the search: `lattice` (`planning.lattice_planner`, the default) or an OMPL planner
+   (`planning.ompl_planner`); UNREACHABLE when it finds nothing, `exhausted` (final for this
+   start and goal) when the lattice expanded every state it can reach, not when a budget ran
+   out.
 
 Cost (what `lattice` minimises, and what every planner's path is scored by here, so that they
 compare on equal terms): the pair's time to goal = the person's path at `comfortable_speed`
@@ -63,6 +64,9 @@ STATUS_UNREACHABLE = global_path_lcmt.UNREACHABLE
 STATUS_START_INVALID = global_path_lcmt.START_INVALID
 STATUS_GOAL_OFF_MAP = global_path_lcmt.GOAL_OFF_MAP
 STATUS_NO_PASSAGE = global_path_lcmt.NO_PASSAGE
+
+#: Statuses that are final for a goal and a map whatever the search (`GlobalPath.definite`).
+DEFINITE_FAILURES = (STATUS_GOAL_IN_COLLISION, STATUS_GOAL_OFF_MAP, STATUS_NO_PASSAGE)
 
 OMPL_PLANNERS = ("rrtconnect", "bitstar", "rrtstar")
 PLANNER_NAMES = ("lattice", *OMPL_PLANNERS)
@@ -139,10 +143,20 @@ class GlobalPath:
     time_estimate_s: float = math.nan  # the plan's own estimate of the time to goal [s]
     cost: float = math.inf  # the cost minimised: the time to goal [s]
     note: str = ""  # what was relaxed to plan; "" when nothing was
+    exhausted: bool = False  # UNREACHABLE: the lattice search was exhausted, not cut short
 
     @property
     def ok(self) -> bool:
         return self.status == STATUS_OK
+
+    @property
+    def definite(self) -> bool:
+        """A failure that is final for this start, goal and map (retrying cannot help): no
+        place at the goal, a goal off the map, no passage for the person, or a lattice search
+        exhausted without reaching the goal (a search cut short by its budget may pass)."""
+        return self.status in DEFINITE_FAILURES or (
+            self.status == STATUS_UNREACHABLE and self.exhausted
+        )
 
 
 def robot_goal(person_goal_x: float, person_goal_y: float, theta: float, params: ModelParams):
@@ -159,7 +173,9 @@ def robot_goal(person_goal_x: float, person_goal_y: float, theta: float, params:
     )
 
 
-def failed(status: int, reason: str, planner: str, t0: float, note: str = "") -> GlobalPath:
+def failed(
+    status: int, reason: str, planner: str, t0: float, note: str = "", exhausted: bool = False
+) -> GlobalPath:
     return GlobalPath(
         status,
         reason,
@@ -169,6 +185,7 @@ def failed(status: int, reason: str, planner: str, t0: float, note: str = "") ->
         0.0,
         (time.perf_counter() - t0) * 1e3,
         note=note,
+        exhausted=exhausted,
     )
 
 
@@ -332,7 +349,7 @@ def plan_global(
         start = (px, py, psi, float(q_start[4]))
         result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
-        return failed(STATUS_UNREACHABLE, result.reason, name, t0, final.note)
+        return failed(STATUS_UNREACHABLE, result.reason, name, t0, final.note, result.exhausted)
     waypoints, modes, length = to_waypoints(result.samples)
     waypoints[0] = q_start
     if result.final_q is not None:

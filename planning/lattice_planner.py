@@ -59,6 +59,8 @@ class SearchResult:
     final_q: np.ndarray | None  # the exact final q when the search ended on a given one
     reason: str  # why there is no path, or a note on the one found
     expansions: int
+    exhausted: bool = False  # no path: every state the lattice reaches was expanded (a proof
+    #                          of no route in the lattice's model, not a budget running out)
 
 
 def arc_pose(px: float, py: float, psi: float, kappa: float, s: float) -> tuple:
@@ -249,11 +251,14 @@ class LatticeSearch:
             note = f"search budget spent after {expansions} expansions: best route found so far"
             return self.result(states, len(states) - 1, expansions, note)
         if not heap:
+            motions = "taut motions" if cfg.taut_only else "taut and slack motions"
             reason = (
-                "no route for the pair: the person has a passage, but the taut and slack "
-                f"motions of the pair exhaust the lattice after {expansions} expansions"
+                "no route for the pair: the person has a passage, but the lattice is exhausted: "
+                f"all {expansions} states its {motions} reach ({self.n_bins} headings, "
+                f"{cfg.cell_size:.2f} m cells) expanded"
             )
-        elif expansions > cfg.max_expansions:
+            return SearchResult(None, None, reason, expansions, exhausted=True)
+        if expansions > cfg.max_expansions:
             reason = f"no path found within {cfg.max_expansions} expansions"
         else:
             reason = f"no path found within {cfg.time_limit:.2f} s ({expansions} expansions)"

@@ -5,7 +5,8 @@ Each `plan` tick takes the newest hybrid state and, in this order, publishes a s
 (SAFE_STOP, with the reason) when there is no valid, fresh, finite state, no map or no goal;
 a goal-reached plan (GOAL_REACHED, zero inputs) when the person is within the goal's
 tolerance; a stop with UNREACHABLE (and the global planner's reason) when the goal cannot be
-reached at all, or with NO_PATH while a global path is missing for a reason that may pass
+reached at all (`GlobalPath.definite`: also a lattice search exhausted from the pair's state, a
+proof on the planner's lattice that no route is left), or with NO_PATH while a global path is missing for a reason that may pass
 (retried every GLOBAL_RETRY_S); and otherwise the local MPC's plan (itself a safe stop when its
 solve failed or was late). The global path is replanned when the goal or the map changes or
 the robot strays from the path, and re-published at 1 Hz. The plan's utime is the hybrid
@@ -58,15 +59,6 @@ from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
-
-
-#: Global planner statuses that are final for a goal and a map (retrying cannot help); any
-#: other failure (no route found within the search budget, a start in collision) is retried.
-DEFINITE_FAILURES = (
-    global_path_lcmt.GOAL_IN_COLLISION,
-    global_path_lcmt.GOAL_OFF_MAP,
-    global_path_lcmt.NO_PASSAGE,
-)
 
 
 def person_goal(msg: guide_goal_lcmt) -> PersonGoal:
@@ -309,9 +301,7 @@ class PlanningNode(Node):
             self.avoid.clear()
             path = plan_global(self.grid, q, self.goal, self.params, cfg, **kw)
         self.path, self.plan_note = path, path.note
-        self.unreachable = (
-            f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""
-        )
+        self.unreachable = f"goal unreachable: {path.reason}" if path.definite else ""
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()

@@ -5,6 +5,7 @@ note, goal in a wall, off the map, no passage), avoided discs, and determinism."
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -219,6 +220,23 @@ def test_junction_too_narrow_for_the_pair_is_said_at_once():
     path = plan_global(grid, q0, PersonGoal(9.4, 8.0, 0.5, math.pi / 2), MODEL, CONFIG)
     assert path.status == STATUS_UNREACHABLE
     assert path.reason.startswith("no route for the pair: the person has a passage")
+    assert path.exhausted and path.definite  # a proof on the lattice: not to be retried
+
+
+def test_a_corner_door_flush_with_the_corridor_end_exhausts_the_lattice():
+    # corner_door_left: the 0.9 m door ends the 1.6 m corridor. The person cannot stand where
+    # one straight pull passes the door, and the S-shaped pull through it needs the room of a
+    # person trailing beyond l0 on both sides of the jambs: the search ends exhausted, far
+    # inside its budget, and says so; cut short by a smaller budget it is not final.
+    scenario, grid = load("corner_door_left")
+    q0, goal = scenario.initial_q(), person_goal(scenario)
+    path = plan_global(grid, q0, goal, MODEL, CONFIG, leash_stiffness=450.0)
+    assert path.status == STATUS_UNREACHABLE and path.exhausted and path.definite
+    assert "the lattice is exhausted" in path.reason and "expanded" in path.reason
+    cut = dataclasses.replace(CONFIG, max_expansions=2000)
+    short = plan_global(grid, q0, goal, MODEL, cut, leash_stiffness=450.0)
+    assert short.status == STATUS_UNREACHABLE and not short.exhausted and not short.definite
+    assert short.reason == "no path found within 2000 expansions"
 
 
 def test_furnished_room_takes_the_direct_gap():
@@ -299,7 +317,7 @@ def test_swapped_order_in_a_dead_end_is_unreachable_within_the_budget():
     q0 = np.array([3.0, 2.5, 0.0, 0.0, 1.2])
     cfg = GlobalPlannerConfig(planner="lattice", max_expansions=2000)
     path = plan_global(grid, q0, PersonGoal(8.5, 2.5, 0.5, math.pi), MODEL, cfg)
-    assert path.status == STATUS_UNREACHABLE
+    assert path.status == STATUS_UNREACHABLE and not path.definite  # a budget, not a proof
     assert path.reason.startswith("no path found within 2000 expansions")
     reachable = plan_global(grid, q0, PersonGoal(6.1, 2.5, 0.5, 0.0), MODEL, cfg)
     check_path(grid, reachable, q0, PersonGoal(6.1, 2.5, 0.5, 0.0), cfg)

@@ -46,6 +46,7 @@ def lockstep(scenario: Path, runs: Path, capsys) -> tuple[int, list[str], dict]:
         ("inside a wall", SCENARIOS / "paper_doorway", {"x": 7.9, "y": 2.0}),
         ("off the map", SCENARIOS / "paper_doorway", {"x": 30.0, "y": 5.0}),
         ("behind a 0.3 m gap", MAPS / "narrow_doorway", {"x": 7.0, "y": 2.5}),
+        ("round a corner too tight for the pair", MAPS / "tight_junction", {"x": 7.2, "y": 6.5}),
     ],
 )
 def test_an_unreachable_goal_ends_the_mission_within_a_second(where, base, goal, tmp_path, capsys):

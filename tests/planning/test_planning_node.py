@@ -208,6 +208,8 @@ def test_an_infeasible_heading_is_relaxed_and_the_heartbeat_says_so():
         ("inside a wall", SCENARIOS / "paper_doorway", (7.9, 2.0)),  # the first doorway's wall
         ("off the map", SCENARIOS / "paper_doorway", (30.0, 5.0)),
         ("behind a 0.3 m gap", MAPS / "narrow_doorway", (7.0, 2.5)),
+        # the person's passage exists; the pair's lattice is exhausted (a proof, not a budget)
+        ("round a corner too tight for the pair", MAPS / "tight_junction", (7.2, 6.5)),
     ],
 )
 def test_an_unreachable_goal_is_said_at_once_and_not_retried(where, scenario, goal_xy):
