@@ -6,11 +6,12 @@ Each `plan` tick takes the newest hybrid state and, in this order, publishes a s
 a goal-reached plan (GOAL_REACHED, zero inputs) when the person is within the goal's
 tolerance; a stop with UNREACHABLE (and the global planner's reason) when the goal cannot be
 reached at all (`GlobalPath.definite`: also a lattice search exhausted from the pair's state, a
-proof on the planner's lattice that no route is left), or with NO_PATH while a global path is missing for a reason that may pass
-(retried every GLOBAL_RETRY_S); and otherwise the local MPC's plan (itself a safe stop when its
-solve failed or was late). The global path is replanned when the goal or the map changes or
-the robot strays from the path, and re-published at 1 Hz. The plan's utime is the hybrid
-state's; its knot times are relative to it.
+proof on the planner's lattice that no route is left), or with NO_PATH while a global path is
+missing for a reason that may pass (retried every GLOBAL_RETRY_S); and otherwise the local
+MPC's plan (itself a safe stop when its solve failed or was late). The global path is
+replanned when the goal or the map changes or the robot strays from the path, and
+re-published at 1 Hz. The plan's utime is the hybrid state's; its knot times are relative to
+it.
 
 No stalls: while guiding, a `ProgressMonitor` watches the person's progress along the plan.
 When it stops (less than 0.1 m in 10 s by default) the node recovers instead of going on
