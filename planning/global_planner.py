@@ -144,6 +144,8 @@ class GlobalPath:
     cost: float = math.inf  # the cost minimised: the time to goal [s]
     note: str = ""  # what was relaxed to plan; "" when nothing was
     exhausted: bool = False  # UNREACHABLE: the lattice search was exhausted, not cut short
+    # UNREACHABLE, cut short by its budget: the lattice search, to resume (`plan_global`).
+    search: LatticeSearch | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -174,7 +176,13 @@ def robot_goal(person_goal_x: float, person_goal_y: float, theta: float, params:
 
 
 def failed(
-    status: int, reason: str, planner: str, t0: float, note: str = "", exhausted: bool = False
+    status: int,
+    reason: str,
+    planner: str,
+    t0: float,
+    note: str = "",
+    exhausted: bool = False,
+    search: LatticeSearch | None = None,
 ) -> GlobalPath:
     return GlobalPath(
         status,
@@ -186,6 +194,7 @@ def failed(
         (time.perf_counter() - t0) * 1e3,
         note=note,
         exhausted=exhausted,
+        search=search,
     )
 
 
@@ -283,13 +292,18 @@ def plan_global(
     avoid: Sequence[tuple[float, float, float]] = (),
     realtime: bool = False,
     leash_stiffness: float = math.inf,
+    resume: LatticeSearch | None = None,
 ) -> GlobalPath:
     """A path for robot and person from q_start = (x, y, theta, phi, l) to the person goal, or a
     failure status with its reason. `avoid`: discs (x, y, radius) the person's centre must not
     enter. Lockstep (`realtime` False): only expansion budgets bound the lattice search, so the
     same inputs give the same path; real time: cfg.time_limit bounds it too.
     `leash_stiffness`: the identified leash-and-arm stiffness [N/m]; taut turns keep room for
-    the person trailing beyond l0 under the pull (`planning.pair_motions.person_stretch`)."""
+    the person trailing beyond l0 under the pull (`planning.pair_motions.person_stretch`).
+    `resume`: the `search` of an earlier failed plan to the same goal on the same map, from a
+    start the caller knows has not moved: the lattice search goes on from where its budget
+    stopped it (another cfg.max_expansions, and in real time cfg.time_limit) instead of
+    repeating the same expansions."""
     t0 = time.perf_counter()
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
@@ -338,18 +352,26 @@ def plan_global(
     motions = PairMotions(
         fp, params, cfg.max_pull_angle, cfg.taut_only, dubins_space(params, cfg), stretch
     )
+    search = None
     if cfg.planner == "lattice":
         deadline = t0 + cfg.time_limit if realtime else None
-        search = LatticeSearch(
-            motions, params, cfg, reach, final, goal.tolerance, q_start, (px, py), deadline
+        search = (
+            resume
+            if resume is not None
+            else LatticeSearch(
+                motions, params, cfg, reach, final, goal.tolerance, q_start, (px, py)
+            )
         )
-        result = search.run()
+        result = search.run(deadline)
     else:
         limit = cfg.time_limit if realtime else max(cfg.time_limit, LOCKSTEP_TIME_LIMIT)
         start = (px, py, psi, float(q_start[4]))
         result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
-        return failed(STATUS_UNREACHABLE, result.reason, name, t0, final.note, result.exhausted)
+        resumable = None if result.exhausted else search
+        return failed(
+            STATUS_UNREACHABLE, result.reason, name, t0, final.note, result.exhausted, resumable
+        )
     waypoints, modes, length = to_waypoints(result.samples)
     waypoints[0] = q_start
     if result.final_q is not None:

@@ -19,7 +19,9 @@ to the goal over the inflated map (`planning.person_reach`, a 2-D Dijkstra) at t
 speed: a lower bound, so with `heuristic_weight` 1 the route found is the cheapest on the
 lattice. Edges are checked lazily, when their end is taken from the open list (most pushed
 edges never are). Ties break by insertion order: the search, and the path, are a function of
-its inputs; only `deadline` (real-time mode) can cut it short by the clock.
+its inputs; only `deadline` (real-time mode) can cut it short by the clock. A search cut short
+by its budget keeps its open list and can be resumed (`run` again) with a new budget, until it
+finds a route or is exhausted: exhaustion proves that no route is left on the lattice.
 """
 
 from __future__ import annotations
@@ -82,7 +84,6 @@ class LatticeSearch:
         tolerance: float,
         q_start: np.ndarray,
         person_start: tuple[float, float],
-        deadline: float | None,
     ) -> None:
         self.m = motions
         self.fp = motions.fp
@@ -90,7 +91,6 @@ class LatticeSearch:
         self.reach = reach
         self.final = final
         self.q_start = q_start
-        self.deadline = deadline
         self.l0 = params.leash_length
         self.n_bins = cfg.heading_bins
         self.dpsi = 2.0 * math.pi / cfg.heading_bins
@@ -131,6 +131,7 @@ class LatticeSearch:
         self.inv_speed = 1.0 / cfg.comfortable_speed
         self.weight = cfg.heuristic_weight * self.inv_speed
         self.tie = itertools.count()
+        self.begin()
 
     # --- geometry ---------------------------------------------------------------------------
     def psi(self, k: int) -> float:
@@ -168,27 +169,39 @@ class LatticeSearch:
         return math.hypot(px - gx, py - gy) <= self.goal_radius
 
     # --- search ------------------------------------------------------------------------------
-    def run(self) -> SearchResult:
-        cfg, final = self.cfg, self.final
+    def begin(self) -> None:
+        """The open list at the start: the start state, or from a slack start the robot's
+        walks out to the leash length at every heading."""
+        cfg = self.cfg
         px0, py0 = self.person_start
         # states[i] = (px, py, k, parent, edge kind, edge data)
-        states: list[tuple] = [(px0, py0, 0, -1, _START, None)]
-        heap: list[tuple] = []
-        closed: set[tuple[int, int, int]] = set()
-        taut_start = self.q_start[4] >= self.l0 - 1e-6
-        if taut_start:
-            self.push(heap, 0.0, (px0, py0, 0, -1, _START, None))
+        self.states: list[tuple] = [(px0, py0, 0, -1, _START, None)]
+        self.heap: list[tuple] = []
+        self.closed: set[tuple[int, int, int]] = set()
+        self.shot_tried: set[tuple[int, int, int]] = set()
+        self.best_shot: tuple[float, int] | None = None
+        self.expansions = 0
+        if self.q_start[4] >= self.l0 - 1e-6:
+            self.push(self.heap, 0.0, (px0, py0, 0, -1, _START, None))
         else:
             r0 = (float(self.q_start[0]), float(self.q_start[1]))
             for k in range(self.n_bins):
                 r1 = self.robot(px0, py0, self.psi(k))
                 cost = math.dist(r0, r1) / cfg.reposition_speed + cfg.switch_penalty_s
-                self.push(heap, cost, (px0, py0, k, 0, _REPOSITION, (r0, r1, False)))
-        shot_tried: set[tuple[int, int, int]] = set()
-        best_shot: tuple[float, int] | None = None
-        expansions = 0
+                self.push(self.heap, cost, (px0, py0, k, 0, _REPOSITION, (r0, r1, False)))
+
+    def run(self, deadline: float | None = None) -> SearchResult:
+        """Search on with a budget of cfg.max_expansions more expansions (and, in real time,
+        until `deadline`): from the start on the first call, from where the last call stopped
+        on the next ones (the open list is kept), so that a search cut short by its budget
+        can be resumed until it finds a route or is exhausted."""
+        cfg, final = self.cfg, self.final
+        states, heap, closed, shot_tried = self.states, self.heap, self.closed, self.shot_tried
+        budget = self.expansions + cfg.max_expansions
+        out_of_budget = False
         while heap:
-            _, _, g, entry = heapq.heappop(heap)
+            popped = heapq.heappop(heap)
+            _, _, g, entry = popped
             px, py, k, parent, kind, _ = entry
             if kind == _BUNDLE:
                 g_parent = g - self.reposition_cost(0.0, self.reposition_turns[0] * self.dpsi)
@@ -205,27 +218,30 @@ class LatticeSearch:
                 continue
             if kind in (_SHOT, _FINAL):
                 states.append(entry)
-                return self.result(states, len(states) - 1, expansions, "")
+                return self.result(states, len(states) - 1, self.expansions, "")
+            if self.expansions >= budget or (
+                deadline is not None
+                and self.expansions % CLOCK_EVERY == 0
+                and time.perf_counter() > deadline
+            ):
+                # Put back unexpanded (checked: a resumed search takes it first again).
+                heapq.heappush(heap, (popped[0], popped[1], g, entry))
+                out_of_budget = True
+                break
             index = 0 if parent < 0 else len(states)
             if parent >= 0:
                 states.append(entry)
             closed.add(self.key(px, py, k))
-            expansions += 1
-            if expansions > cfg.max_expansions or (
-                self.deadline is not None
-                and expansions % CLOCK_EVERY == 0
-                and time.perf_counter() > self.deadline
-            ):
-                break
+            self.expansions += 1
             psi = self.psi(k)
             if self.in_goal_region(px, py):
                 if final.psi is None and final.leash >= self.l0 - 1e-9:
-                    return self.result(states, index, expansions, "")
+                    return self.result(states, index, self.expansions, "")
                 if (
                     final.leash >= self.l0 - 1e-9
                     and abs(wrap_angle(psi - final.psi)) <= 0.5 * self.dpsi + 1e-9
                 ):
-                    return self.result(states, index, expansions, "")
+                    return self.result(states, index, self.expansions, "")
                 if not cfg.taut_only:
                     r0, r1 = self.robot(px, py, psi), self.final_robot(px, py)
                     cost = math.dist(r0, r1) / cfg.reposition_speed + cfg.switch_penalty_s
@@ -240,17 +256,18 @@ class LatticeSearch:
                     length, target = shot
                     cost = g + length * self.inv_speed
                     self.push(heap, cost, (*target[:2], k, index, _SHOT, target), h=0.0)
-                    if best_shot is None or cost < best_shot[0]:
-                        best_shot = (cost, index)
+                    if self.best_shot is None or cost < self.best_shot[0]:
+                        self.best_shot = (cost, index)
             self.expand(heap, closed, g, px, py, k, psi, index)
-        if best_shot is not None:
+        expansions = self.expansions
+        if self.best_shot is not None:
             # Out of budget with a route to the goal in hand: the best one found.
-            cost, index = best_shot
+            cost, index = self.best_shot
             target = self.shot_target(*states[index][:2], self.psi(states[index][2]))
             states.append((target[0], target[1], states[index][2], index, _SHOT, target))
             note = f"search budget spent after {expansions} expansions: best route found so far"
             return self.result(states, len(states) - 1, expansions, note)
-        if not heap:
+        if not out_of_budget:
             motions = "taut motions" if cfg.taut_only else "taut and slack motions"
             reason = (
                 "no route for the pair: the person has a passage, but the lattice is exhausted: "
@@ -258,8 +275,8 @@ class LatticeSearch:
                 f"{cfg.cell_size:.2f} m cells) expanded"
             )
             return SearchResult(None, None, reason, expansions, exhausted=True)
-        if expansions > cfg.max_expansions:
-            reason = f"no path found within {cfg.max_expansions} expansions"
+        if expansions >= budget:
+            reason = f"no path found within {expansions} expansions"
         else:
             reason = f"no path found within {cfg.time_limit:.2f} s ({expansions} expansions)"
         return SearchResult(None, None, reason, expansions)

@@ -41,6 +41,7 @@ from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
 from perception.config import PerceptionConfig
 from planning.config import PlanningConfig
 from planning.global_planner import GlobalPath, PersonGoal, plan_global
+from planning.lattice_planner import LatticeSearch
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.progress import ProgressMonitor, Recovery
@@ -59,6 +60,10 @@ from runtime.input_bounds import guide_goal_check, hybrid_state_check, map_check
 from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
+# A retry resumes the last search, cut short by its budget, while the pair has moved less than
+# this since (robot position or leash length; leash direction): estimation noise, not motion.
+RESUME_MOVE_M = 0.03
+RESUME_TURN_RAD = math.radians(1.0)
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
 
 
@@ -295,7 +300,11 @@ class PlanningNode(Node):
         cfg = self.cfg.global_planner
         # a wall-clock limit on the search in real time only
         kw = {"realtime": self.realtime, "leash_stiffness": self.leash_stiffness}
-        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, **kw)
+        resume = self._resumable(q, goal_key)
+        if resume is not None:  # the last search was cut short by its budget: go on with it
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, resume=resume, **kw)
+        else:
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, **kw)
         if not path.ok and self.avoid:
             self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
                                    f"{path.reason}; planning without them", now)  # fmt: skip
@@ -310,6 +319,18 @@ class PlanningNode(Node):
             self.progress.reset(self._person_path(path), keep_window=keep_window)
         self._path_msg = self._path_message(now)
         self.publish("global_path", self._path_msg)
+
+    def _resumable(self, q: np.ndarray, goal_key: tuple) -> LatticeSearch | None:
+        """The last plan's search when it was cut short by its budget, for the same goal and
+        map, without avoided places, and the pair has not moved since (it stands while there
+        is no path): that search's start is still the pair's. None otherwise."""
+        last = self.path
+        if last is None or last.search is None or goal_key != self._path_goal or self.avoid:
+            return None
+        d = q - last.search.q_start
+        moved = max(math.hypot(d[0], d[1]), abs(d[4])) > RESUME_MOVE_M
+        turned = abs(math.remainder(d[2] - d[3], 2.0 * math.pi)) > RESUME_TURN_RAD
+        return None if moved or turned else last.search
 
     def _needs_global_plan(self, q: np.ndarray, goal_key: tuple, now: int) -> bool:
         if self.path is None or goal_key != self._path_goal:

@@ -307,6 +307,24 @@ def test_ompl_option_repeats_its_path_after_other_plans():
     assert np.array_equal(first.waypoints, second.waypoints)
 
 
+def test_a_search_resumed_in_pieces_finds_the_path_of_one_search():
+    # The open list is kept when the budget cuts a search short: resumed with budgets of 500
+    # expansions, the lattice search is the one it would have been with one large budget.
+    scenario, grid = load("paper_doorway")
+    q0, goal = scenario.initial_q(), person_goal(scenario)
+    whole = plan_global(grid, q0, goal, MODEL, CONFIG, leash_stiffness=450.0)
+    piece = dataclasses.replace(CONFIG, max_expansions=500)
+    path = plan_global(grid, q0, goal, MODEL, piece, leash_stiffness=450.0)
+    pieces = 1
+    while path.search is not None:
+        assert path.reason == f"no path found within {500 * pieces} expansions"
+        path = plan_global(grid, q0, goal, MODEL, piece, leash_stiffness=450.0, resume=path.search)
+        pieces += 1
+    assert pieces >= 3 and path.ok
+    np.testing.assert_array_equal(path.waypoints, whole.waypoints)
+    assert path.cost == whole.cost
+
+
 def test_swapped_order_in_a_dead_end_is_unreachable_within_the_budget():
     # A 0.7 m tunnel off a room: robot and person each fit, but not side by side, so the
     # robot (which leads) can never end up between the person and the way out.

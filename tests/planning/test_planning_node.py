@@ -5,6 +5,7 @@ the no-progress recoveries."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -225,6 +226,24 @@ def test_an_unreachable_goal_is_said_at_once_and_not_retried(where, scenario, go
     assert all(np.all(np.array(p.vx) == 0.0) for p in plans[-30:])  # standing still
     detail = json.loads(status[-1].detail)
     assert detail["unreachable"] == first.reason and status[-1].state == NodeState.DEGRADED
+
+
+def test_a_search_cut_short_by_its_budget_is_resumed_on_the_retry():
+    # paper_doorway's route takes the lattice ~2400 expansions; with a budget of 1000 a plan,
+    # the first search is cut short (no path yet, retried) and each retry, the pair standing,
+    # goes on with it instead of repeating it, until the route is found.
+    rt, _feeder, node, plans, paths, _status, _ = run((16.5, 8.4))
+    planner = dataclasses.replace(node.cfg.global_planner, max_expansions=1000)
+    node.cfg = dataclasses.replace(node.cfg, global_planner=planner)
+    rt.run_for(6.15)
+    reasons = list(dict.fromkeys(p.reason for p in paths if p.status != global_path_lcmt.OK))
+    assert len(reasons) >= 2
+    counts = [1000 * (i + 1) for i in range(len(reasons))]  # adding up: resumed, not repeated
+    assert reasons == [f"no path found within {n} expansions" for n in counts]
+    assert paths[-1].status == global_path_lcmt.OK and node.replans == len(reasons) + 1
+    waiting = [p for p in plans if p.utime < 1e6 * len(reasons)]
+    assert waiting and all(p.status == local_plan_lcmt.NO_PATH for p in waiting)  # standing
+    assert plans[-1].status == local_plan_lcmt.OK
 
 
 # --- no stalls --------------------------------------------------------------------------------
