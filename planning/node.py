@@ -5,11 +5,13 @@ Each `plan` tick takes the newest hybrid state and, in this order, publishes a s
 (SAFE_STOP, with the reason) when there is no valid, fresh, finite state, no map or no goal;
 a goal-reached plan (GOAL_REACHED, zero inputs) when the person is within the goal's
 tolerance; a stop with UNREACHABLE (and the global planner's reason) when the goal cannot be
-reached at all, or with NO_PATH while a global path is missing for a reason that may pass
-(retried every GLOBAL_RETRY_S); and otherwise the local MPC's plan (itself a safe stop when its
-solve failed or was late). The global path is replanned when the goal or the map changes or
-the robot strays from the path, and re-published at 1 Hz. The plan's utime is the hybrid
-state's; its knot times are relative to it.
+reached at all (`GlobalPath.definite`: also a lattice search exhausted from the pair's state, a
+proof on the planner's lattice that no route is left), or with NO_PATH while a global path is
+missing for a reason that may pass (retried every GLOBAL_RETRY_S); and otherwise the local
+MPC's plan (itself a safe stop when its solve failed or was late). The global path is
+replanned when the goal or the map changes or the robot strays from the path, and
+re-published at 1 Hz. The plan's utime is the hybrid state's; its knot times are relative to
+it.
 
 No stalls: while guiding, a `ProgressMonitor` watches the person's progress along the plan.
 When it stops (less than 0.1 m in 10 s by default) the node recovers instead of going on
@@ -39,6 +41,7 @@ from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
 from perception.config import PerceptionConfig
 from planning.config import PlanningConfig
 from planning.global_planner import GlobalPath, PersonGoal, plan_global
+from planning.lattice_planner import LatticeSearch
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.progress import ProgressMonitor, Recovery
@@ -57,16 +60,11 @@ from runtime.input_bounds import guide_goal_check, hybrid_state_check, map_check
 from runtime.node import Node, NodeState
 
 GLOBAL_RETRY_S = 1.0  # a global plan that failed for a reason that may pass is retried [s]
+# A retry resumes the last search, cut short by its budget, while the pair has moved less than
+# this since (robot position or leash length; leash direction): estimation noise, not motion.
+RESUME_MOVE_M = 0.03
+RESUME_TURN_RAD = math.radians(1.0)
 MAX_RECOVERIES_SHOWN = 50  # the heartbeat lists at most this many (the count is exact)
-
-
-#: Global planner statuses that are final for a goal and a map (retrying cannot help); any
-#: other failure (no route found within the search budget, a start in collision) is retried.
-DEFINITE_FAILURES = (
-    global_path_lcmt.GOAL_IN_COLLISION,
-    global_path_lcmt.GOAL_OFF_MAP,
-    global_path_lcmt.NO_PASSAGE,
-)
 
 
 def person_goal(msg: guide_goal_lcmt) -> PersonGoal:
@@ -302,16 +300,18 @@ class PlanningNode(Node):
         cfg = self.cfg.global_planner
         # a wall-clock limit on the search in real time only
         kw = {"realtime": self.realtime, "leash_stiffness": self.leash_stiffness}
-        path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, **kw)
+        resume = self._resumable(q, goal_key)
+        if resume is not None:  # the last search was cut short by its budget: go on with it
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, resume=resume, **kw)
+        else:
+            path = plan_global(self.grid, q, self.goal, self.params, cfg, avoid=self.avoid, **kw)
         if not path.ok and self.avoid:
             self._record("replan", f"no route avoids {len(self.avoid)} blocked place(s): "
                                    f"{path.reason}; planning without them", now)  # fmt: skip
             self.avoid.clear()
             path = plan_global(self.grid, q, self.goal, self.params, cfg, **kw)
         self.path, self.plan_note = path, path.note
-        self.unreachable = (
-            f"goal unreachable: {path.reason}" if path.status in DEFINITE_FAILURES else ""
-        )
+        self.unreachable = f"goal unreachable: {path.reason}" if path.definite else ""
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
@@ -319,6 +319,18 @@ class PlanningNode(Node):
             self.progress.reset(self._person_path(path), keep_window=keep_window)
         self._path_msg = self._path_message(now)
         self.publish("global_path", self._path_msg)
+
+    def _resumable(self, q: np.ndarray, goal_key: tuple) -> LatticeSearch | None:
+        """The last plan's search when it was cut short by its budget, for the same goal and
+        map, without avoided places, and the pair has not moved since (it stands while there
+        is no path): that search's start is still the pair's. None otherwise."""
+        last = self.path
+        if last is None or last.search is None or goal_key != self._path_goal or self.avoid:
+            return None
+        d = q - last.search.q_start
+        moved = max(math.hypot(d[0], d[1]), abs(d[4])) > RESUME_MOVE_M
+        turned = abs(math.remainder(d[2] - d[3], 2.0 * math.pi)) > RESUME_TURN_RAD
+        return None if moved or turned else last.search
 
     def _needs_global_plan(self, q: np.ndarray, goal_key: tuple, now: int) -> bool:
         if self.path is None or goal_key != self._path_goal:
