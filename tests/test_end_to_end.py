@@ -221,24 +221,36 @@ def test_replay_into_a_fresh_planning_process_needs_no_sim(tmp_path):
     assert path and path[-1].num_points > 2
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known miss (README open issues): on the lattice default, seed 0's person brushes the "
-    "side door's left jamb (13.79, 5.60) at t = 48.4 s after a slack phase and a recovery; "
-    "paper_doorway seeds 0-5 on this stack: 2/6, 4 collisions (with planner: rrtconnect: 5/6)",
-)
-def test_lockstep_mission_through_the_paper_doorway(tmp_path):
-    """As a user runs it: `python -m apps.run_lockstep`, in a process of its own (missions run
-    one after another in one process were seen to degrade; see the README's open issues)."""
+@pytest.fixture(scope="module")
+def doorway_metrics(tmp_path_factory) -> tuple[dict, str]:
+    """`paper_doorway` seed 0 as a user runs it: `python -m apps.run_lockstep`, in a process of
+    its own (missions run one after another in one process were seen to degrade; see the
+    README's open issues). (metrics.json, the end of its output)."""
+    runs = tmp_path_factory.mktemp("doorway")
     proc = subprocess.run(
         [sys.executable, "-m", "apps.run_lockstep", "--scenario", str(SCENARIOS / "paper_doorway"),
-         "--seed", "0", "--runs-dir", str(tmp_path)],
+         "--seed", "0", "--runs-dir", str(runs)],
         cwd=ROOT, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-1500:] + proc.stderr[-1500:]
     run_dir = Path(proc.stdout.strip().splitlines()[-1])
-    m = json.loads((run_dir / "metrics.json").read_text())
-    assert proc.returncode == 0 and m["outcome"] == Outcome.SUCCESS, proc.stdout[-1500:]
+    return json.loads((run_dir / "metrics.json").read_text()), proc.stdout[-1500:]
+
+
+def test_lockstep_mission_through_the_paper_doorway(doorway_metrics):
+    m, out = doorway_metrics
+    assert m["outcome"] == Outcome.SUCCESS, out
     assert m["robot_collisions"] == 0 and m["person_collisions"] == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known miss (README open issues): on the lattice default, seed 0 passes the side door "
+    "taut, with no slack phase (person clearance -0.019 m by the metrics' cell distance, no "
+    "collision); seeds 1-3 and 5 have 1-15 slack phases",
+)
+def test_the_paper_doorway_mission_has_a_slack_phase_at_the_side_door(doorway_metrics):
+    m, _ = doorway_metrics
     assert len(m["slack_episodes"]) >= 1
     # one slack phase happens at the narrow second doorway (x in 13.8..14.8)
     at_door = [e for e in m["slack_episodes"] if 12.5 <= e["robot_xy"][0] <= 16.0]
