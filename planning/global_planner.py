@@ -222,6 +222,18 @@ def endpoint_problem(fp: Footprint, q: np.ndarray, what: str) -> str:
     return f"{what} in collision: {', '.join(problems)} {need}"
 
 
+def taut_start(q: np.ndarray, params: ModelParams) -> np.ndarray:
+    """q with a leash stretched beyond l0 by at most `max_stretch` (leash and arm give under the
+    pull; the hybrid state reports the measured l when taut) taken in to l0, the pair the
+    planner's motions start from. Refusing it failed every replan of a pulling pair, and the
+    pair stood while the planner retried (paper_doorway seed 5: 3 s at l = 1.22-1.33 m)."""
+    l0 = params.leash_length
+    if q.shape == (5,) and l0 < q[4] <= l0 + params.max_stretch + 1e-6:
+        q = q.copy()
+        q[4] = l0
+    return q
+
+
 def relaxed_for_start(
     grid: OccupancyGrid,
     params: ModelParams,
@@ -229,14 +241,19 @@ def relaxed_for_start(
     q: np.ndarray,
     avoid: Sequence[tuple[float, float, float]],
 ) -> tuple[Footprint | None, str]:
-    """A Footprint with the margin the start q still has (None when even the bare footprints
-    or the leash collide there), and a note saying so."""
-    bare = Footprint(grid, params, 0.0, config.leash_clearance, avoid)
+    """A Footprint with the margin the start q still has, and a note saying so; None when a
+    footprint overlaps a wall at q's cells (the field there below the bare radius) or the leash
+    collides. The margin left may be negative, down to minus the look-up pad: a pair whose
+    footprints are clear by less than the pad (a person pulled close to a jamb) is still
+    planned out, as the local MPC's start check accepts it; refusing it left the pair standing
+    for the rest of the mission (paper_doorway seed 4: field 0.225 m for a 0.2 m person)."""
+    floor = -Footprint.lookup_pad(grid.resolution)
+    bare = Footprint(grid, params, floor, config.leash_clearance, avoid)
     if endpoint_problem(bare, q, "start"):
         return None, ""
     px, py, _ = person_pose(q)
     left = min(bare.robot_slack(q[0], q[1]), bare.person_slack(px, py))
-    margin = max(0.0, left - 1e-6)
+    margin = floor + max(0.0, left - 1e-6)
     note = f"start inside the clearance margin: planned with d = {margin:.3f} m"
     return Footprint(grid, params, margin, config.leash_clearance, avoid), note
 
@@ -308,7 +325,7 @@ def plan_global(
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
     fp = Footprint(grid, params, cfg.margin, cfg.leash_clearance, avoid)
-    q_start = np.asarray(q_start, dtype=float).reshape(-1)
+    q_start = taut_start(np.asarray(q_start, dtype=float).reshape(-1), params)
     note = ""
     if problem := endpoint_problem(fp, q_start, "start"):
         # A pair that strayed into its margin (tracking error near a jamb) is planned out with

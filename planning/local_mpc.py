@@ -91,6 +91,8 @@ NX, NU = 5, 3
 L_TOL = 1e-3  # taut knots keep l within this of l0 (the measured l is noisy) [m]
 BIG = 1e3  # an "unbounded" force bound [N]
 OUT_OF_TIME = "Maximum_WallTime_Exceeded"  # IPOPT's status at its wall-clock limit
+# A plan from a start within the margin may intrude this much beyond the start's own [m]
+START_INTRUSION_TOL = 0.01
 GN_REGULARISATION = 1.0  # diagonal of the Gauss-Newton Hessian (Levenberg-Marquardt) [-]
 
 
@@ -433,7 +435,7 @@ class MpcBase:
         if result.status == STATUS_OK and not result.is_finite():
             result.status, result.reason = 1, "non-finite solution"
         intrusion = float(result.details.get("obstacle_slack_m", 0.0))
-        if result.status == STATUS_OK and intrusion > self.cfg.obstacles.margin:
+        if result.status == STATUS_OK and intrusion > self._allowed_intrusion(q):
             result.status = 1
             result.reason = f"plan intrudes {intrusion:.3f} m on an obstacle"
         if result.status != STATUS_OK:
@@ -633,6 +635,21 @@ class MpcBase:
         if float(grid.distance_at(xh, yh, blocked=True)) < self.params.person_radius:
             return "start invalid: person footprint in collision"
         return None
+
+    def _allowed_intrusion(self, q: np.ndarray) -> float:
+        """The obstacle slack a plan from q may use [m]: the margin d, or what q itself
+        already uses of it (plus START_INTRUSION_TOL), whichever is more. A pair that tracking
+        error brought within d of a wall is led out by a plan no deeper than where it stands;
+        with d alone every plan from there was rejected and the robot held still for the rest
+        of the mission (paper_doorway seed 4: 0.055 m for the person beside the jamb)."""
+        assert self._selector is not None
+        need = self.cfg.obstacles.margin
+        start = 0.0
+        person = np.array(person_position(Q(*q)), dtype=float)
+        for pos, radius in ((q[:2], self.params.robot_radius), (person, self.params.person_radius)):
+            x, y, r = self._selector.select(pos[None, :])[0]  # the nearest circle first
+            start = max(start, need - (math.hypot(x - pos[0], y - pos[1]) - r - radius))
+        return max(need, start + START_INTRUSION_TOL)
 
     def _toward_person(self, q: np.ndarray, target: np.ndarray) -> bool:
         """The target lies closer to the person than l0: the robot must move toward the

@@ -209,12 +209,12 @@ class PlanningNode(Node):
                 self._stop(q, mode, self.unreachable, now, status=STATUS_UNREACHABLE), utime
             )
             return
+        if self.path is not None and self.path.ok:
+            self._watch_progress(q, utime * 1e-6, now)  # a recovery replans: it may fail
         if self.path is None or not self.path.ok:
             why = "no global path" if self.path is None else f"no global path: {self.path.reason}"
             self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
             return
-        self._watch_progress(q, utime * 1e-6, now)
-        assert self.path is not None
         plan = self.planner.solve(
             q,
             mode,
@@ -378,7 +378,11 @@ class PlanningNode(Node):
         else:
             self._record("replan", f"{stalled}; replanning from here", now)
         assert self._path_goal is not None
-        self._plan_path(q, now, self._path_goal, keep_window=False)  # a fresh attempt
+        # A fresh attempt: without a new window, a replan that failed (the pair then stands)
+        # and the retry's plan 1 s later continued the stalled window, and the next stall came
+        # at once, marking a blocked place after 3 s (paper_doorway seed 5).
+        mon.restart_window()
+        self._plan_path(q, now, self._path_goal, keep_window=False)
 
     def _record(self, kind: str, reason: str, now: int) -> None:
         self.recoveries.append(Recovery(round(now * 1e-6, 3), kind, reason))

@@ -64,6 +64,12 @@ class ProgressMonitor:
             self._base = 0.0
         self.best = 0.0
 
+    def restart_window(self) -> None:
+        """Start a fresh window on the plan followed (a recovery was taken: its own attempt,
+        even when its replan fails and a later retry's plan continues the window)."""
+        self._history.clear()
+        self._base = 0.0
+
     @property
     def length(self) -> float:
         """Arc length of the plan's person path [m]."""

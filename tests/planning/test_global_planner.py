@@ -368,6 +368,41 @@ def test_start_inside_the_margin_is_planned_out_with_the_margin_left():
     assert plan_global(grid, q0, goal, m, CONFIG).status == STATUS_START_INVALID
 
 
+def test_a_person_clear_of_a_jamb_by_less_than_the_pad_is_planned_out():
+    # paper_doorway seed 4, the state at the stall (t = 42.6 s): the robot in the side door, the
+    # person pulled to 0.225 m of the field from the left jamb (a 0.2 m radius; the bare
+    # threshold with the look-up pad is 0.248 m). Refused, the pair stood until the timeout.
+    scenario, grid = load("paper_doorway")
+    m = scenario.model
+    q0 = np.array([14.479, 6.367, 1.392, 0.435, 1.197])
+    path = plan_global(grid, q0, person_goal(scenario), m, CONFIG)
+    assert path.status == STATUS_OK, path.reason
+    assert "inside the clearance margin" in path.note
+    robot, person, _ = min_clearances(grid, path.waypoints)
+    assert robot >= m.robot_radius and person >= m.person_radius
+    # A person footprint reaching into the jamb (its field below the radius) stays invalid.
+    q_in = q0.copy()
+    q_in[3] += 0.03  # the person swung 3.6 cm further toward the jamb
+    xh, yh = person_position(Q(*q_in))
+    assert float(grid.distance_at(xh, yh, blocked=True)) < m.person_radius
+    assert plan_global(grid, q_in, person_goal(scenario), m, CONFIG).status == STATUS_START_INVALID
+
+
+def test_a_taut_leash_stretched_under_the_pull_is_planned_from_l0():
+    # The hybrid state reports the measured l in [l0, l0 + max_stretch] when taut; a replan
+    # from such a state used to fail ("start leash length 1.30 m") while the pair stood.
+    scenario, grid = load("open_room")
+    m = scenario.model
+    q0 = scenario.initial_q().copy()
+    q0[4] = m.leash_length + 0.1
+    path = plan_global(grid, q0, person_goal(scenario), m, CONFIG)
+    assert path.status == STATUS_OK, path.reason
+    assert path.waypoints[0, 4] == pytest.approx(m.leash_length)
+    assert np.allclose(path.waypoints[0, :4], q0[:4])
+    q0[4] = m.leash_length + m.max_stretch + 0.05  # beyond what leash and arm give
+    assert plan_global(grid, q0, person_goal(scenario), m, CONFIG).status == STATUS_START_INVALID
+
+
 def test_times_charge_slack_moves_and_switches():
     scenario, grid = load("open_room")
     q0, goal = scenario.initial_q().copy(), person_goal(scenario)

@@ -18,12 +18,15 @@ from domain.model import (
     Q,
     U,
     leash_speed,
+    person_position,
     rk4_step,
     tension_model,
     world_velocity,
 )
 from domain.occupancy_map import OccupancyGrid
+from domain.scenario import Scenario
 from planning.config import LocalMpcConfig, SafePlanConfig
+from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import L_TOL, FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.mpc_codegen import CodegenError, check_library, find_library, library_path
@@ -34,6 +37,7 @@ PARAMS = ModelParams()
 CFG = LocalMpcConfig()  # solves outside real-time mode have iteration budgets only
 SAFE = SafePlanConfig()
 CONTROL = ControlConfig()
+GLOBAL = GlobalPlannerConfig()  # lockstep budgets
 NEEDS_GCC = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc: nothing compiled")
 
 
@@ -335,3 +339,26 @@ def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
     assert first.states[-1, 0] > q[0] + 0.3  # it pulls on toward the goal
     warm = planner.solve(q, SLACK, ref, modes, room, t_now=0.1)
     assert warm.status == STATUS_OK and warm.iterations < first.iterations
+
+
+def test_a_pair_already_within_the_margin_is_led_out_not_held():
+    # A slack person 1 mm clear of the straight corridor's lower wall cells by the MPC's own
+    # measure (so ~0.05 m into the margin d) with the robot ahead. Any plan from there uses
+    # more than d of obstacle slack at its first knots; rejected, the robot held still for the
+    # rest of the mission (paper_doorway seed 4: 0.055 m beside the side door's jamb). A plan
+    # no deeper than the start is accepted, and takes the person away from the wall.
+    scenario = Scenario.load(SCENARIOS / "straight_corridor")  # free y in [1.0, 3.0]
+    grid = OccupancyGrid.load(scenario.map_path)
+    m, g = scenario.model, scenario.goal
+    planner = FastLocalPlanner(m, CFG, SAFE)
+    y_person = 1.201
+    dy = 1.6 - y_person
+    q = np.array([2.5, 1.6, 0.0, -math.atan2(dy, math.sqrt(1.15**2 - dy**2)), 1.15])
+    assert person_position(Q(*q))[1] == pytest.approx(y_person)
+    path = plan_global(grid, q, PersonGoal(g.x, g.y, g.tolerance, g.theta), m, GLOBAL)
+    assert path.ok, path.reason
+    plan = planner.solve(q, SLACK, path.waypoints, path.modes, grid, t_now=0.0, times=path.times)
+    assert plan.status == STATUS_OK, plan.reason
+    assert plan.details["obstacle_slack_m"] > CFG.obstacles.margin  # what used to be refused
+    person_y = person_position(Q(*plan.states.T))[1]
+    assert person_y.min() >= y_person - 1e-3 and person_y[-1] > y_person + 0.05

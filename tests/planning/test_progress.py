@@ -119,3 +119,23 @@ def test_progress_on_two_plans_adds_up():
     for k in range(50, 101):  # 5 s, 0.06 m along the new one
         mon.update(k * DT, (0.06 + 0.06 * (k - 50) / 50, 0.5))
     assert mon.advance_in_window() == pytest.approx(0.12, abs=1e-6) and not mon.stalled()
+
+
+def test_a_restarted_window_waits_a_full_window_again():
+    # A recovery restarts the window: a stand-still after it is a stall only window_s later,
+    # also when the recovery's replan failed and a later plan continues the window.
+    mon = ProgressMonitor(CFG)
+    mon.reset(straight())
+    stalled = run(mon, np.full(round(11.0 / DT), 2.0))
+    assert stalled[-1]
+    mon.restart_window()
+    t0 = 11.0
+    waited = []
+    for k in range(round(12.0 / DT)):
+        mon.update(t0 + k * DT, (2.0, 0.0))
+        if k == 30:
+            # the retry's plan, 3 s later, from where the person stands
+            mon.reset(straight() + np.array([2.0, 0.0]), keep_window=True)
+        waited.append(mon.stalled())
+    first = waited.index(True)
+    assert first * DT == pytest.approx(CFG.window_s, abs=DT + 1e-9)
