@@ -246,16 +246,25 @@ def relaxed_for_start(
     collides. The margin left may be negative, down to minus the look-up pad: a pair whose
     footprints are clear by less than the pad (a person pulled close to a jamb) is still
     planned out, as the local MPC's start check accepts it; refusing it left the pair standing
-    for the rest of the mission (paper_doorway seed 4: field 0.225 m for a 0.2 m person)."""
+    for the rest of the mission (paper_doorway seed 4: field 0.225 m for a 0.2 m person). The
+    leash's clearance is relaxed the same way (long_corridor s1: a leash 0.011 m inside its pad
+    beside a jamb failed every replan for 148 s)."""
+    if q.shape != (5,) or not np.all(np.isfinite(q)):
+        return None, ""
     floor = -Footprint.lookup_pad(grid.resolution)
-    bare = Footprint(grid, params, floor, config.leash_clearance, avoid)
+    strict = Footprint(grid, params, 0.0, config.leash_clearance, avoid)
+    px, py, _ = person_pose(q)
+    leash_left = strict.leash_slack(px, py, q[0], q[1])
+    leash = max(config.leash_clearance + max(floor, min(0.0, leash_left - 1e-6)), 0.0)
+    bare = Footprint(grid, params, floor, leash, avoid)
     if endpoint_problem(bare, q, "start"):
         return None, ""
-    px, py, _ = person_pose(q)
     left = min(bare.robot_slack(q[0], q[1]), bare.person_slack(px, py))
     margin = floor + max(0.0, left - 1e-6)
     note = f"start inside the clearance margin: planned with d = {margin:.3f} m"
-    return Footprint(grid, params, margin, config.leash_clearance, avoid), note
+    if leash < config.leash_clearance:
+        note += f", leash clearance {leash:.3f} m"
+    return Footprint(grid, params, margin, leash, avoid), note
 
 
 def to_waypoints(samples: list[tuple]) -> tuple[np.ndarray, np.ndarray, float]:
