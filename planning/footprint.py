@@ -58,17 +58,12 @@ class Footprint:
         self._ox, self._oy = grid.origin
         self._inv_res = 1.0 / res
         self.step = 0.5 * res  # the shortest step of a traced segment or motion [m]
-        pad = self.lookup_pad(res)
+        # A look-up's distance to its cell centre, res/sqrt(2), plus half the traced step.
+        pad = res * math.sqrt(0.5) + 0.5 * self.step
         self.pad = pad
         self.robot_threshold = params.robot_radius + margin + pad  # on the field value [m]
         self.person_threshold = params.person_radius + margin + pad
         self.leash_threshold = leash_clearance + pad
-
-    @staticmethod
-    def lookup_pad(resolution: float) -> float:
-        """What every threshold adds to the clearance asked for on a grid of this resolution:
-        a look-up's distance to its cell centre, res/sqrt(2), plus half the traced step [m]."""
-        return resolution * math.sqrt(0.5) + 0.25 * resolution
 
     def distance(self, x: float, y: float) -> float:
         """The blocked-distance field at a world point [m]; 0 off the map."""

@@ -240,6 +240,7 @@ def relaxed_for_start(
     config: GlobalPlannerConfig,
     q: np.ndarray,
     avoid: Sequence[tuple[float, float, float]],
+    fp: Footprint,
 ) -> tuple[Footprint | None, str]:
     """A Footprint with the margin the start q still has, and a note saying so; None when a
     footprint overlaps a wall at q's cells (the field there below the bare radius) or the leash
@@ -248,13 +249,13 @@ def relaxed_for_start(
     planned out, as the local MPC's start check accepts it; refusing it left the pair standing
     for the rest of the mission (paper_doorway seed 4: field 0.225 m for a 0.2 m person). The
     leash's clearance is relaxed the same way (long_corridor s1: a leash 0.011 m inside its pad
-    beside a jamb failed every replan for 148 s)."""
+    beside a jamb failed every replan for 148 s). `fp`: the planner's own Footprint for
+    `config`, whose leash slack is the one asked for."""
     if q.shape != (5,) or not np.all(np.isfinite(q)):
         return None, ""
-    floor = -Footprint.lookup_pad(grid.resolution)
-    strict = Footprint(grid, params, 0.0, config.leash_clearance, avoid)
+    floor = -fp.pad
     px, py, _ = person_pose(q)
-    leash_left = strict.leash_slack(px, py, q[0], q[1])
+    leash_left = fp.leash_slack(px, py, q[0], q[1])
     leash = max(config.leash_clearance + max(floor, min(0.0, leash_left - 1e-6)), 0.0)
     bare = Footprint(grid, params, floor, leash, avoid)
     if endpoint_problem(bare, q, "start"):
@@ -339,7 +340,7 @@ def plan_global(
     if problem := endpoint_problem(fp, q_start, "start"):
         # A pair that strayed into its margin (tracking error near a jamb) is planned out with
         # the margin it has left rather than left standing; the footprints must be clear.
-        relaxed, note = relaxed_for_start(grid, params, cfg, q_start, avoid)
+        relaxed, note = relaxed_for_start(grid, params, cfg, q_start, avoid, fp)
         if relaxed is None:
             return failed(STATUS_START_INVALID, problem, name, t0)
         fp = relaxed

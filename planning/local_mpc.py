@@ -590,6 +590,7 @@ class MpcBase:
         states[0] = q
         u_prev = np.asarray(u_now, dtype=float)
         lo = np.array([-p.max_speed, -p.max_lateral_speed, -p.max_yaw_rate])
+        longest = max(p.leash_length, q[4])  # a stretched taut start keeps its l
         for k in range(n):
             qk, taut = states[k], schedule[k] > 0.5
             gain = np.array(p.alpha[:3]) if taut else np.ones(3)
@@ -609,7 +610,6 @@ class MpcBase:
             inputs[k] = u_prev = u
             mode = TAUT if taut else SLACK
             nxt = rk4_step(qk, u, mode, h, p)
-            longest = max(p.leash_length, q[4])  # a stretched taut start keeps its l
             nxt[4] = max(qk[4], p.leash_length) if taut else min(max(nxt[4], p.min_leash), longest)
             states[k + 1] = nxt
             if taut:
