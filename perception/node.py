@@ -66,6 +66,14 @@ def _finite(v: float, default: float = 0.0) -> float:
     return float(v) if math.isfinite(v) else default
 
 
+def _published_age(age: float) -> float:
+    """An age as published: at most MAX_AGE_S, and never negative. In real time a scan or
+    tension sample can carry a stamp a fraction of a millisecond after this process's clock
+    (-0.24 ms seen in `make run-robot`): it is the freshest there is, age 0, where a negative
+    age made planning and control drop the whole state as malformed."""
+    return min(max(age, 0.0), MAX_AGE_S)
+
+
 class PerceptionNode(Node):
     main_task = "hybrid_state"
 
@@ -279,9 +287,9 @@ class PerceptionNode(Node):
         msg.phi, msg.l = _finite(est.phi), _finite(est.l)
         msg.mode = est.mode
         msg.tension = _finite(est.tension)
-        msg.tension_age = min(est.tension_age, MAX_AGE_S)
-        msg.pose_age = min(est.pose_age, MAX_AGE_S)
-        msg.person_age = min(est.person_age, MAX_AGE_S)
+        msg.tension_age = _published_age(est.tension_age)
+        msg.pose_age = _published_age(est.pose_age)
+        msg.person_age = _published_age(est.person_age)
         msg.valid = est.valid
         self.publish("hybrid_state", msg)
 
@@ -295,7 +303,7 @@ class PerceptionNode(Node):
         human.cov = [_finite(float(v), 1e6) for v in person.cov.ravel()]
         human.visible = person.age == 0.0 or (person.age <= 1.5 / self.config.rates.gimbal_command)
         human.track_state = person.track_state
-        human.age = min(person.age, MAX_AGE_S)
+        human.age = _published_age(person.age)
         human.valid = person.track_state in (TRACKING, COASTING)
         self.publish("human_state", human)
 

@@ -28,6 +28,7 @@ from lcmtypes.robot_pose_lcmt import robot_pose_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from perception.node import PerceptionNode
 from perception.person_tracking import LOST
+from runtime.input_bounds import hybrid_state_check
 from runtime.lockstep import LockstepRuntime
 from runtime.node import Node
 from sim.camera import DepthCamera
@@ -56,6 +57,7 @@ class World(Node):
         self.cameras_on = True
         self.tension_on = True
         self.lidar = "ok"  # "ok", "empty" (no returns) or "off"
+        self.sensor_lead_us = 0  # scans and tension stamped this far after the world's clock
         self.subscribe("gimbal_command", self.on_gimbal)
         self.every(100.0, self.odometry)
         self.every(10.0, self.scan)
@@ -88,7 +90,7 @@ class World(Node):
         if self.lidar == "empty":
             r[:] = np.inf
         msg = lidar_scan_lcmt()
-        msg.utime = self.now_utime()
+        msg.utime = self.now_utime() + self.sensor_lead_us
         msg.angle_min, msg.angle_increment = -math.pi, 2 * math.pi / 360
         msg.range_min, msg.range_max = 0.15, 12.0
         msg.ranges = [float(v) if math.isfinite(v) else 0.0 for v in r]
@@ -125,7 +127,7 @@ class World(Node):
         if not self.tension_on:
             return
         msg = leash_tension_lcmt()
-        msg.utime = self.now_utime()
+        msg.utime = self.now_utime() + self.sensor_lead_us
         msg.tension = TENSION
         msg.valid = True
         self.publish("leash_tension", msg)
@@ -188,6 +190,25 @@ def test_hybrid_state_matches_the_truth(run):
     assert math.hypot(human.x - person[0], human.y - person[1]) < 0.1
     assert human.vx == pytest.approx(SPEED, abs=0.15) and human.track_state == 2
     assert human.visible and human.valid
+
+
+def test_sensor_stamps_a_little_ahead_of_the_clock_give_age_zero_not_a_malformed_state():
+    """In real time a scan or tension sample can be stamped just after perception's clock; the
+    hybrid state must then say age 0 and stay valid, not carry a negative age that planning and
+    control drop as malformed (seen in `make run-robot`: -0.24 ms)."""
+    scenario = Scenario.load(SCENARIOS / "paper_doorway")
+    world = World(scenario)
+    world.sensor_lead_us = 300
+    node = PerceptionNode.from_scenario(scenario, seed=0)
+    rt = LockstepRuntime([world, node])
+    rec = Recorder(rt)
+    rt.run_for(3.0)
+    check = hybrid_state_check(scenario.model)
+    hs = [m for m in rec.msgs["hybrid_state"] if m.utime >= 2_000_000]
+    assert len(hs) >= 49
+    assert all(check(m) is None for m in hs), [check(m) for m in hs if check(m)][:3]
+    assert all(m.valid for m in hs)
+    assert min(min(m.pose_age, m.tension_age) for m in hs) == 0.0  # some stamps were ahead
 
 
 def test_other_outputs_and_rates(run):
