@@ -26,7 +26,8 @@ Choices, and why:
   every solve); a plan using more slack than the margin d is rejected (safe stop).
 - Budgets: iteration counts always; the wall-clock limits (`*deadline_s`) only when
   `realtime` (multi-process), so lockstep plans depend on their inputs alone.
-- Solver: IPOPT, warm-started (primal and dual) from the previous plan shifted in time.
+- Solver: IPOPT, warm-started from the previous plan shifted in time: primal and dual for
+  the same mode schedule, primal only for another one (its multipliers mislead IPOPT).
   Where its time goes (CPU time on the guided loop; wall-clock profiles under load blamed
   the exact Hessian): a warm solve of ~4 iterations is ~16 ms, ~3 ms of it Python around
   the solve, nearly all the rest IPOPT with MUMPS. The NLP's functions are C compiled at
@@ -927,8 +928,12 @@ class FastLocalPlanner(MpcBase):
                 "lbg": lbg,
                 "ubg": ubg,
             }
-            if warm is not None and self._prev is not None:
-                args["lam_g0"], args["lam_x0"] = self._prev.lam_g, self._prev.lam_x
+            prev = self._prev
+            if warm is not None and prev is not None and _same_schedule(schedule, prev.modes[:-1]):
+                # The multipliers hold the previous plan's active set; under another mode
+                # schedule they held IPOPT at its 30-iteration cap on 31 of 433 warm solves
+                # of paper_doorway's side door, where the primal start alone needs 9-26.
+                args["lam_g0"], args["lam_x0"] = prev.lam_g, prev.lam_x
             sol = solver_k(**args)
             stats = solver_k.stats()
             iters += int(stats.get("iter_count", 0))
