@@ -29,6 +29,7 @@ from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
 from planning.safe_plan import status_name
+from runtime.input_bounds import process_status_check
 from runtime.node import Node, NodeState
 from runtime.services import status_channel
 
@@ -107,7 +108,9 @@ class MissionNode(Node):
         else:
             self.subscribe("human_state", self.on_human_state)
         for peer in peers:
-            self.subscribe(status_channel(peer), self.on_peer_status)
+            self.subscribe(
+                status_channel(peer), self.on_peer_status, check=process_status_check(peer)
+            )
 
     @property
     def started(self) -> bool:

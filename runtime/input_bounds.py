@@ -19,10 +19,12 @@ from collections.abc import Callable
 from typing import Any
 
 from domain.model import ModelParams
+from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
 from lcmtypes.occupancy_grid_lcmt import occupancy_grid_lcmt
+from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 
 #: The leash load cell's full scale: what a saturated cell reads, and the most any reading or
@@ -99,6 +101,45 @@ def state_estimator_check(msg: state_estimator_lcmt) -> str | None:
     if not _within(pitch, -math.pi / 2, math.pi / 2):
         return f"pitch {pitch:.3g} rad outside [-pi/2, pi/2]"
     return None
+
+
+def gimbal_state_check(msg: gimbal_state_lcmt) -> str | None:
+    """A camera gimbal's measured angles: pan within one turn either way, tilt within +-pi/2.
+    Perception places every detection through the pan, so a garbage reading would put the
+    person anywhere."""
+    if not _within(msg.pan, -2 * math.pi, 2 * math.pi):
+        return f"pan {msg.pan:.3g} rad outside [-2 pi, 2 pi]"
+    if not _within(msg.tilt, -math.pi / 2, math.pi / 2):
+        return f"tilt {msg.tilt:.3g} rad outside [-pi/2, pi/2]"
+    return None
+
+
+_PROCESS_STATES = (
+    process_status_lcmt.STARTING,
+    process_status_lcmt.RUNNING,
+    process_status_lcmt.DEGRADED,
+    process_status_lcmt.ERROR,
+    process_status_lcmt.STOPPING,
+)
+
+
+def process_status_check(name: str) -> Check:
+    """The heartbeat on `status_<name>`: it names that process, its state is one of the
+    constants, its rate and counts are not negative. Supervision reads a heartbeat as the
+    process alive in that state, so one that names another process or an unknown state must
+    not count as anyone's."""
+
+    def problem(msg: process_status_lcmt) -> str | None:
+        if msg.name != name:
+            return f"heartbeat of {msg.name!r} on {name!r}'s channel"
+        if msg.state not in _PROCESS_STATES:
+            return f"state {msg.state} is none of the process states"
+        counts = (msg.decode_errors, msg.nonfinite_drops, msg.out_of_range_drops)
+        if msg.loop_rate < 0.0 or min(counts) < 0 or msg.handler_errors < 0:
+            return "negative loop rate or count"
+        return None
+
+    return problem
 
 
 def _tension_problem(tension: float) -> str | None:

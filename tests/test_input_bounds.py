@@ -13,17 +13,21 @@ from control.node import ControlNode
 from domain.model import ModelParams
 from domain.scenario import Scenario
 from evaluation.mission import goal_message
+from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
+from perception.node import PerceptionNode
 from planning.node import PlanningNode
 from runtime.input_bounds import (
     LOAD_CELL_FULL_SCALE_N,
     MAX_GOAL_TOLERANCE_M,
+    gimbal_state_check,
     guide_goal_check,
     hybrid_state_check,
     leash_tension_check,
+    process_status_check,
     state_estimator_check,
 )
 from runtime.lockstep import LockstepRuntime
@@ -101,6 +105,43 @@ def test_tension_and_robot_state_bounds():
     assert "rpy" in (state_estimator_check(_roundtrip(se)) or "")
     se.rpy = [0.0, 2.0, 0.0]
     assert "pitch" in (state_estimator_check(_roundtrip(se)) or "")
+
+
+def test_gimbal_and_heartbeat_bounds():
+    gimbal = gimbal_state_lcmt()
+    gimbal.pan, gimbal.tilt, gimbal.valid = -3.6, 1.0, True  # the gimbal's own limits
+    assert gimbal_state_check(_roundtrip(gimbal)) is None
+    gimbal.pan = 1e6
+    assert "pan" in (gimbal_state_check(_roundtrip(gimbal)) or "")
+    gimbal.pan, gimbal.tilt = 0.0, 2.0
+    assert "tilt" in (gimbal_state_check(_roundtrip(gimbal)) or "")
+    beat = process_status_lcmt()
+    beat.name, beat.state, beat.loop_rate, beat.last_error, beat.detail = "planning", 1, 10, "", ""
+    check = process_status_check("planning")
+    assert check(_roundtrip(beat)) is None
+    beat.state = 9
+    assert "state 9" in (check(_roundtrip(beat)) or "")
+    beat.state, beat.name = 1, "control"  # control's name on planning's channel
+    assert "control" in (check(_roundtrip(beat)) or "")
+    beat.name, beat.out_of_range_drops = "planning", -1
+    assert "negative" in (check(_roundtrip(beat)) or "")
+
+
+def test_perception_ignores_an_out_of_range_gimbal_reading_and_counts_it():
+    scenario = Scenario.load(SCENARIOS / "open_room")
+    node = PerceptionNode.from_scenario(scenario, seed=0)
+    rt = LockstepRuntime([node])
+    beats = _heartbeat(rt, "perception")
+    reading = gimbal_state_lcmt()
+    reading.pan, reading.tilt, reading.valid = 0.5, 0.1, True
+    rt.inject("gimbal_state", reading.encode())
+    rt.run_for(0.05)
+    assert node.gimbal_pan == pytest.approx(0.5)
+    reading.pan = 1e6
+    rt.inject("gimbal_state", reading.encode())
+    rt.run_for(1.1)
+    assert node.gimbal_pan == pytest.approx(0.5)  # kept
+    assert beats[-1].out_of_range_drops == 1 and "pan" in beats[-1].last_error
 
 
 def _heartbeat(rt: LockstepRuntime, name: str) -> list[process_status_lcmt]:
