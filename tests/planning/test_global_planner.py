@@ -224,10 +224,12 @@ def test_junction_too_narrow_for_the_pair_is_said_at_once():
 
 
 def test_a_corner_door_flush_with_the_corridor_end_exhausts_the_lattice():
-    # corner_door_left: the 0.9 m door ends the 1.6 m corridor. The person cannot stand where
-    # one straight pull passes the door, and the S-shaped pull through it needs the room of a
-    # person trailing beyond l0 on both sides of the jambs: the search ends exhausted, far
-    # inside its budget, and says so; cut short by a smaller budget it is not final.
+    # corner_door_left: the 0.9 m door ends the 1.6 m corridor. With the margin and the
+    # look-up pad the person keeps 0.30 m from walls: a straight pull through the door starts
+    # only from places between the lattice's pull lengths and headings (README, open issues),
+    # and the S-shaped pull needs the room of a person trailing beyond l0 on both sides of the
+    # jambs: the search ends exhausted, far inside its budget, and says so; cut short by a
+    # smaller budget it is not final.
     scenario, grid = load("corner_door_left")
     q0, goal = scenario.initial_q(), person_goal(scenario)
     path = plan_global(grid, q0, goal, MODEL, CONFIG, leash_stiffness=450.0)
