@@ -84,6 +84,13 @@ class LocalMpcConfig:
     cold_max_iterations: int = 100  # [-]
     cold_deadline_s: float = 0.15  # [s]
     defer_slack_after: float = 0.5  # a planned slack switch later than this share waits [-]
+    # A leg of one mode is followed to its end until the robot is this near that waypoint:
+    # only then does the reference go on to the next leg. A pull's end (taut -> slack) is
+    # where the person stops; a repositioning's end (slack -> taut) sets the next pull's
+    # direction, where nearer cost seconds of creeping (the fixed horizon's target) on the
+    # slack legs: long_corridor seed 1 stood 10 s without progress and was recovered [m]
+    pull_end_tolerance: float = 0.15
+    pull_start_tolerance: float = 0.3
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
     deadline_s: float = 0.08  # real time only: a slower solve is late, safe plan [s]
     # The paper-faithful formulation (bonmin branch and bound over the modes): its budgets
@@ -118,6 +125,13 @@ class ProgressConfig:
 
     window_s: float = 10.0  # progress is judged over this long [s]
     min_advance_m: float = 0.1  # less than this along the plan in window_s is a stall [m]
+    # The robot on the plan's final pose (within end_radius) with the goal not reached: the
+    # plan has nothing left to give, so a stall is judged over end_window_s [m, s]
+    end_radius: float = 0.25
+    end_window_s: float = 3.0
+    # The local MPC without a publishable plan (safe stops) for this long in a row: the pair
+    # cannot follow the plan from where it stands, recover at once [s]
+    blocked_s: float = 3.0
     back_m: float = 1.0  # the person is projected onto the plan from this far behind ...
     ahead_m: float = 2.0  # ... to this far ahead of the progress so far [m]
     avoid_radius: float = 0.5  # radius of a blocked place the next route must avoid [m]
@@ -127,6 +141,8 @@ class ProgressConfig:
     def __post_init__(self) -> None:
         if self.window_s <= 0.0 or self.min_advance_m <= 0.0:
             raise ValueError("window_s and min_advance_m must be positive")
+        if not 0.0 < self.end_window_s <= self.window_s or self.blocked_s <= 0.0:
+            raise ValueError("need 0 < end_window_s <= window_s and blocked_s > 0")
         if self.avoid_ahead_m <= self.avoid_radius or self.max_avoid < 0:
             raise ValueError(
                 "need avoid_ahead_m > avoid_radius (the pair is not in it), max_avoid >= 0"

@@ -379,6 +379,7 @@ class MpcBase:
         self._failed: list[np.ndarray] = []  # schedules the last solve tried in vain
         self._ref_key: int | None = None
         self._ref_index = 0
+        self._switch_done = -1  # the last mode switch of the reference the robot reached
         self.nlp = self._build_nlp()
 
     # --- interface -----------------------------------------------------------------------
@@ -388,6 +389,7 @@ class MpcBase:
         self._failed = []
         self._ref_key = None
         self._ref_index = 0
+        self._switch_done = -1
 
     def solve(
         self,
@@ -673,23 +675,39 @@ class MpcBase:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The reference as the knots should follow it: (N+1, 5) states, q_now first, then
         where the global plan is k dt after the pair's nearest reference point (the last
-        one is q_target, the path's end near the goal), and the plan's mode at each knot."""
+        one is q_target, the path's end near the goal), and the plan's mode at each knot.
+
+        A leg ends where the plan switches mode: a pull (taut) ends where the robot stops and
+        then repositions around the standing person, a repositioning (slack) where the robot
+        starts the next pull, in the direction it leaves the person. Until the robot has
+        reached that waypoint (within `pull_end_tolerance`, `pull_start_tolerance`), the
+        reference stops at it, in the
+        leg's mode, and is not matched beyond it. A horizon reaching past the end of a pull
+        put q_target on the slack leg, which turns back beside the pull: the robot aimed short
+        of the pull's end, or matched the slack leg early, and the person was left 0.3-0.5 m
+        short of where the plan repositions around them (paper_doorway seeds 4 and 5: the next
+        pull ran them into the side door's jamb); one reaching past the end of a slack leg cut
+        its curve, and the pull began 0.47 m aside and pulled the person into a door's jamb
+        (long_corridor seed 1)."""
+        modes_given = len(ref_modes) == len(ref)
         # Progress is searched near the last match, so that a path passing the same place
         # twice (a slack repositioning) is followed in order; a new reference is searched whole.
         lo, hi = max(self._ref_index - 5, 0), min(self._ref_index + 80, len(ref))
         if id(ref) != self._ref_key:
             self._ref_key, lo, hi = id(ref), 0, len(ref)
-        # The nearest point of the pair, robot and person: the robot's position alone matches
-        # a slack repositioning that ends beside where it began, or the slack leg back beside
-        # the pull before it, to the wrong part of the plan (the robot then went straight for
-        # the plan's end and the person was never pulled; measured on a recovery's plan).
-        ref_person = np.column_stack(person_position(Q(*ref[lo:hi].T)))
-        gap = np.linalg.norm(ref[lo:hi, :2] - q[:2], axis=1)
-        gap += np.linalg.norm(ref_person - np.array(person_position(Q(*q))), axis=1)
-        i0 = lo + int(np.argmin(gap))
+            # switches before the pair's place on a new reference are behind it
+            ends = self._switches(ref_modes) if modes_given else np.zeros(0, int)
+            before = ends[ends < self._nearest(q, ref, 0, len(ref))]
+            self._switch_done = int(before[-1]) if before.size else -1
+        end = self._switch_ahead(q, ref, ref_modes) if modes_given else None
+        if end is not None:
+            hi = min(hi, end + 1)
+        i0 = self._nearest(q, ref, lo, hi)
         self._ref_index = i0
         n = self.cfg.knots
         t_k = ref_times[i0] + self.cfg.horizon_s * np.arange(1, n + 1) / n
+        if end is not None:
+            t_k = np.minimum(t_k, ref_times[end])
         # Angles unwrapped along the reference, then shifted within pi of q_now.
         unwrapped = ref.copy()
         unwrapped[:, 2:4] = np.unwrap(ref[:, 2:4], axis=0)
@@ -697,8 +715,39 @@ class MpcBase:
         for i in (2, 3):
             ahead_q[:, i] += wrap_near(ahead_q[0, i], q[i]) - ahead_q[0, i]
         idx = np.searchsorted(ref_times, t_k).clip(0, len(ref) - 1)
-        modes = ref_modes[idx] if len(ref_modes) == len(ref) else np.full(n, TAUT)
+        if end is not None:
+            idx = np.minimum(idx, end - 1)  # up to the leg's end: its mode
+        modes = ref_modes[idx] if modes_given else np.full(n, TAUT)
         return np.vstack([q, ahead_q]), modes.astype(float)
+
+    @staticmethod
+    def _nearest(q: np.ndarray, ref: np.ndarray, lo: int, hi: int) -> int:
+        """Index in [lo, hi) of the reference point nearest the pair, robot and person: the
+        robot's position alone matches a slack repositioning that ends beside where it began,
+        or the slack leg back beside the pull before it, to the wrong part of the plan (the
+        robot then went straight for the plan's end and the person was never pulled; measured
+        on a recovery's plan)."""
+        ref_person = np.column_stack(person_position(Q(*ref[lo:hi].T)))
+        gap = np.linalg.norm(ref[lo:hi, :2] - q[:2], axis=1)
+        gap += np.linalg.norm(ref_person - np.array(person_position(Q(*q))), axis=1)
+        return lo + int(np.argmin(gap))
+
+    @staticmethod
+    def _switches(ref_modes: np.ndarray) -> np.ndarray:
+        """Indices of the waypoints where the reference's mode changes (a leg begins)."""
+        return np.flatnonzero(ref_modes[1:] != ref_modes[:-1]) + 1
+
+    def _switch_ahead(self, q: np.ndarray, ref: np.ndarray, ref_modes: np.ndarray) -> int | None:
+        """The first mode switch the robot has not reached yet (None: none is left); one the
+        robot stands within its tolerance of counts as reached from now on."""
+        ends = self._switches(ref_modes)
+        for j in ends[ends > self._switch_done]:
+            pull_end = ref_modes[j] == SLACK
+            tol = self.cfg.pull_end_tolerance if pull_end else self.cfg.pull_start_tolerance
+            if math.hypot(*(ref[j, :2] - q[:2])) > tol:
+                return int(j)
+            self._switch_done = int(j)
+        return None
 
 
 def _same_schedule(a: np.ndarray, b: np.ndarray) -> bool:

@@ -134,6 +134,7 @@ class PlanningNode(Node):
         self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
         self.recoveries: list[Recovery] = []
         self._stalls_in_a_row = 0
+        self._failing_since: int | None = None  # utime of the first of the failed plans in a row
         # Out-of-range states, goals and maps are dropped and counted at receipt
         # (runtime.input_bounds).
         state_check = hybrid_state_check(params)
@@ -227,6 +228,10 @@ class PlanningNode(Node):
             realtime=self.realtime,
         )
         self.solve_times.append(plan.solve_time_ms)
+        if plan.status == STATUS_OK:
+            self._failing_since = None
+        elif self._failing_since is None:
+            self._failing_since = now
         self._publish(plan, utime)
 
     def _precondition(self, now: int, st: hybrid_state_lcmt | None, q: np.ndarray | None) -> str:
@@ -262,6 +267,7 @@ class PlanningNode(Node):
     ) -> LocalPlanResult:
         """Decelerate from what the robot was last told to do."""
         self.planner.reset()  # the robot stops: the last solution must not warm-start
+        self._failing_since = None  # the MPC's own failures in a row are counted afresh
         u_now = self._input_now(now)
         return safe_stop_plan(q, mode, u_now, self.params, self.cfg.safe, reason, status=status)
 
@@ -315,6 +321,7 @@ class PlanningNode(Node):
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()
+        self._failing_since = None
         if path.ok:
             self.progress.reset(self._person_path(path), keep_window=keep_window)
         self._path_msg = self._path_message(now)
@@ -350,21 +357,39 @@ class PlanningNode(Node):
     def _watch_progress(self, q: np.ndarray, t: float, now: int) -> None:
         """Feed the progress monitor; on a stall, recover: replan from here, and on a second
         stall in a row also mark the place ahead as blocked (unless that place is the goal, or
-        already marked)."""
+        already marked). A stall is less than `min_advance_m` in `window_s`; with the robot on
+        the plan's final pose, in `end_window_s` (waiting there brings the person no nearer:
+        dead_end, person_off_axis and goal_by_wall_any_heading stood 10 s so); and the local
+        MPC publishing no plan for `blocked_s` is one at once (paper_doorway seed 4 and
+        long_corridor seed 1 stood 10 s on plans that intruded on the door's jamb)."""
         xh, yh = person_position(Q(*q))
         mon = self.progress
-        mon.update(t, (float(xh), float(yh)))
-        if mon.best >= self.cfg.progress.min_advance_m:
-            self._stalls_in_a_row = 0  # this plan got the pair moving again
-        if not mon.stalled():
-            return
         cfg = self.cfg.progress
-        assert self.goal is not None
-        stalled = (
-            f"person advanced {mon.advance_in_window():.2f} m along the plan in "
-            f"{cfg.window_s:.0f} s at ({xh:.2f}, {yh:.2f}), "
+        mon.update(t, (float(xh), float(yh)))
+        if mon.best >= cfg.min_advance_m:
+            self._stalls_in_a_row = 0  # this plan got the pair moving again
+        assert self.goal is not None and self.path is not None
+        # On the plan's final pose: the robot within end_radius of it, the person level with
+        # the end up to that and the leash's stretch (a pair passing that place earlier on is
+        # not: the person is metres back along the plan then).
+        at_end = (
+            math.dist(q[:2], self.path.waypoints[-1, :2]) <= cfg.end_radius
+            and mon.length - mon.best <= cfg.end_radius + self.params.max_stretch
+        )
+        window = cfg.end_window_s if at_end else cfg.window_s
+        failing = 0.0 if self._failing_since is None else (now - self._failing_since) * 1e-6
+        if failing >= cfg.blocked_s:
+            stalled = f"no local plan for {failing:.1f} s ({self.last_reason})"
+        elif mon.stalled(window):
+            stalled = f"person advanced {mon.advance_in_window(window):.2f} m along the plan in "
+            stalled += f"{window:.0f} s" + (" on the plan's final pose" if at_end else "")
+        else:
+            return
+        stalled += (
+            f" at ({xh:.2f}, {yh:.2f}), "
             f"{math.hypot(xh - self.goal.x, yh - self.goal.y):.2f} m from the goal"
         )
+        self._failing_since = None
         self._stalls_in_a_row += 1
         x, y = mon.point_ahead((float(xh), float(yh)), cfg.avoid_ahead_m)
         # The place ahead is no detour's business when it is the goal itself.

@@ -103,20 +103,24 @@ class ProgressMonitor:
         while len(self._history) > 1 and self._history[1][0] <= t - self.cfg.window_s:
             self._history.popleft()
 
-    def advance_in_window(self) -> float | None:
-        """Progress over the last `window_s` [m], summed over the plans followed in it; None
-        until that much time was observed."""
+    def advance_in_window(self, window_s: float | None = None) -> float | None:
+        """Progress over the last `window_s` (default: the configured window, the longest kept)
+        [m], summed over the plans followed in it; None until that much time was observed."""
+        window = self.cfg.window_s if window_s is None else min(window_s, self.cfg.window_s)
         if not self._history:
             return None
-        (t0, b0), (t1, b1) = self._history[0], self._history[-1]
-        return b1 - b0 if t1 - t0 >= self.cfg.window_s else None
+        t1, b1 = self._history[-1]
+        # the newest sample at or before t1 - window: the progress "window ago"
+        old = [(t, b) for t, b in self._history if t <= t1 - window + 1e-9]
+        return b1 - old[-1][1] if old else None
 
-    def stalled(self) -> bool:
-        """Less than `min_advance_m` along the plan in the last `window_s`. At the plan's end
-        too: the monitor is asked only while the goal is not reached, and a person standing
-        level with the end but beside it (the robot on its final pose, the person pulled
-        there on a cut corner) is no nearer to arriving by waiting."""
-        advance = self.advance_in_window()
+    def stalled(self, window_s: float | None = None) -> bool:
+        """Less than `min_advance_m` along the plan in the last `window_s` (default: the
+        configured window). At the plan's end too: the monitor is asked only while the goal is
+        not reached, and a person standing level with the end but beside it (the robot on its
+        final pose, the person pulled there on a cut corner) is no nearer to arriving by
+        waiting."""
+        advance = self.advance_in_window(window_s)
         return advance is not None and advance < self.cfg.min_advance_m
 
     def point_ahead(self, xy: tuple[float, float], distance: float) -> tuple[float, float]:

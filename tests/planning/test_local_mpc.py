@@ -362,3 +362,56 @@ def test_a_pair_already_within_the_margin_is_led_out_not_held():
     assert plan.details["obstacle_slack_m"] > CFG.obstacles.margin  # what used to be refused
     person_y = person_position(Q(*plan.states.T))[1]
     assert person_y.min() >= y_person - 1e-3 and person_y[-1] > y_person + 0.05
+
+
+def _pull_reposition_pull() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A reference like paper_doorway's side door: a taut pull east to x = 3, a slack leg on
+    which the robot turns back beside the pull around the standing person, and a pull north
+    from where that leg ends."""
+    l0 = PARAMS.leash_length
+    pull = line(np.array([1.0, 4.0, 0.0, 0.0, l0]), np.array([3.0, 4.0, 0.0, 0.0, l0]), 21)
+    # the person stays at (3 - l0, 4): the robot swings from east of them to north
+    px, py = 3.0 - l0, 4.0
+    psi = np.linspace(0.0, 0.5 * np.pi, 11)[1:]
+    radius = np.append(np.full(9, 0.9 * l0), l0)  # straight again where the next pull begins
+    back = np.column_stack([px + radius * np.cos(psi), py + radius * np.sin(psi), psi, 0 * psi])
+    back = np.column_stack([back, radius])
+    north = line(back[-1], back[-1] + np.array([0.0, 2.0, 0.0, 0.0, 0.0]), 11)[1:]
+    ref = np.vstack([pull, back, north])
+    modes = np.array([TAUT] * len(pull) + [SLACK] * (len(back) - 1) + [TAUT] * (1 + len(north)))
+    modes[len(pull) - 1] = SLACK  # the slack leg begins at the pull's last waypoint
+    times = np.concatenate(
+        [
+            np.linspace(0.0, 4.0, len(pull)),
+            4.0 + 0.3 * np.arange(1, len(back) + 1),
+            7.0 + 0.2 * np.arange(1, len(north) + 1),
+        ]
+    )
+    return ref, modes, times
+
+
+def test_each_leg_is_followed_to_its_end_before_the_next(fast):
+    """Short of a pull's end, the horizon stops there, taut: a target on the slack leg (which
+    turns back beside the pull) left the person short of where the plan repositions around
+    them (paper_doorway seeds 4 and 5). Short of a repositioning's end, it stops there, slack:
+    a target on the next pull cut the leg's curve and the pull began 0.47 m aside
+    (long_corridor seed 1). Reached, the next leg comes next."""
+    ref, modes, times = _pull_reposition_pull()
+    start = ref[modes.tolist().index(TAUT, 21)]  # where the pull north begins
+    fast.reset()
+    q = np.array([2.4, 4.0, 0.0, 0.0, PARAMS.leash_length])  # 0.6 m short of the pull's end
+    along, knot_modes = fast._along(q, ref, modes, times)
+    assert along[-1, :2] == pytest.approx([3.0, 4.0])  # the horizon reaches past it: held
+    assert (knot_modes == TAUT).all()
+    # The robot now 0.1 m from the end (within pull_end_tolerance): on to the slack leg, and
+    # at its end (the pull's start), held there while 0.5 m from it.
+    q[0] = 2.9
+    along, knot_modes = fast._along(q, ref, modes, times)
+    assert along[-1, 1] > 4.3 and (knot_modes == SLACK).all()
+    q[:3] = [start[0] + 0.45, start[1] - 0.2, 1.0]
+    along, knot_modes = fast._along(q, ref, modes, times)
+    assert along[-1, :2] == pytest.approx(start[:2]) and (knot_modes == SLACK).all()
+    # Within pull_start_tolerance of the pull's start: the pull north is the reference.
+    q[:2] = start[:2] + np.array([0.2, 0.0])
+    along, knot_modes = fast._along(q, ref, modes, times)
+    assert along[-1, 1] > start[1] + 1.0 and knot_modes[-1] == TAUT

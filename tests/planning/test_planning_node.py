@@ -24,6 +24,7 @@ from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from planning.node import PlanningNode
+from planning.safe_plan import safe_stop_plan
 from runtime.lockstep import LockstepRuntime
 from runtime.node import Node, NodeState
 from tests.conftest import SCENARIOS
@@ -280,7 +281,8 @@ def test_a_stalled_pair_is_recovered_and_every_recovery_is_counted(tmp_path):
 def test_a_pair_on_the_plan_end_with_the_person_beside_the_goal_is_recovered():
     """The stall of dead_end and goal_by_wall_any_heading: the robot on the plan's final pose,
     the person 0.5 m beside the goal (level with the plan's end), where the local MPC holds the
-    robot. The node replans from there after 10 s, and the pair follows that plan (a slack
+    robot. Waiting there brings the person no nearer: the node replans from there after
+    `end_window_s` (3 s), not the 10 s window, and the pair follows that plan (a slack
     repositioning that ends beside where it began, then a pull) toward the goal."""
     goal = (3.5, 4.0)
     rt, feeder, node, _plans, paths, _status, _ = run(goal, scenario=SCENARIOS / "dead_end")
@@ -289,14 +291,36 @@ def test_a_pair_on_the_plan_end_with_the_person_beside_the_goal_is_recovered():
     feeder.q = np.array([p.x[-1], p.y[-1], p.theta[-1], p.phi[-1] + 0.45, p.l[-1]])
     d0 = math.dist(person_position(Q(*feeder.q)), goal)
     assert 0.45 < d0 < 0.6
-    rt.run_for(9.5)
+    rt.run_for(2.5)
     assert node.recoveries == []
     rt.run_for(1.0)
     assert [r.kind for r in node.recoveries] == ["replan"] and node.replans == 2
     reason = node.recoveries[0].reason
-    assert "advanced 0.00 m along the plan" in reason and "m from the goal" in reason
+    assert "advanced 0.00 m along the plan in 3 s on the plan's final pose" in reason
+    assert "m from the goal" in reason
     rt.run_for(5.5)
     assert math.dist(person_position(Q(*feeder.q)), goal) < d0 - 0.1
+
+
+def test_a_local_mpc_without_a_plan_for_3_s_is_recovered_at_once(monkeypatch):
+    """paper_doorway seed 4 and long_corridor seed 1: every local plan intruded on a door jamb
+    and the pair stood in safe stops for 10 s before the progress window ran out. Failed local
+    plans for `blocked_s` (3 s) in a row are a stall: the node replans from there."""
+    rt, _feeder, node, *_ = run((16.5, 8.4))
+    rt.run_for(1.0)
+    assert node.recoveries == []
+
+    def intruding(q, mode, *args, **kwargs):
+        return safe_stop_plan(
+            np.asarray(q), mode, np.zeros(3), node.params, node.cfg.safe, "plan intrudes"
+        )
+
+    monkeypatch.setattr(node.planner, "solve", intruding)
+    rt.run_for(2.8)
+    assert node.recoveries == []
+    rt.run_for(0.5)
+    assert [r.kind for r in node.recoveries] == ["replan"] and node.replans == 2
+    assert "no local plan for 3.0 s (plan intrudes)" in node.recoveries[0].reason
 
 
 def test_a_moving_pair_needs_no_recovery():
