@@ -446,11 +446,15 @@ class MpcBase:
                 # good plan: it keeps warm-starting, where a cold start would miss the clock
                 # again on a loaded machine (measured: plans failed for tens of seconds).
                 self._prev = None
-            return self._fail(q, mode_now, u_exec, result.reason, start, result)
+            plan = self._fail(q, mode_now, u_exec, result.reason, start, result)
+            plan.details["clock"] = bool(result.details.get("out_of_time"))
+            return plan
         if realtime and result.solve_time_ms > 1e3 * self.deadline_s:
             # Too late to publish, but a valid solution: it still warm-starts the next solve.
             reason = f"late solve ({result.solve_time_ms:.0f} ms)"
-            return self._fail(q, mode_now, u_exec, reason, start, result)
+            plan = self._fail(q, mode_now, u_exec, reason, start, result)
+            plan.details["clock"] = True
+            return plan
         return result
 
     def _effective_mode(self, q: np.ndarray, mode: int) -> int:
@@ -477,7 +481,8 @@ class MpcBase:
         start: float,
         failed: LocalPlanResult | None = None,
     ) -> LocalPlanResult:
-        """The safe stop plan in place of a plan that cannot be trusted."""
+        """The safe stop plan in place of a plan that cannot be trusted (`details["clock"]`:
+        the wall clock, not the plan, was at fault: real time only)."""
         mode = mode if mode in (SLACK, TAUT) else TAUT
         plan = safe_stop_plan(q, mode, u_now, self.params, self.safe, reason)
         plan.solver = f"{self.name}/safe_stop"

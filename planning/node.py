@@ -228,9 +228,10 @@ class PlanningNode(Node):
             realtime=self.realtime,
         )
         self.solve_times.append(plan.solve_time_ms)
+        # Plans missed for the clock (real time) say nothing of the route: not counted.
         if plan.status == STATUS_OK:
             self._failing_since = None
-        elif self._failing_since is None:
+        elif self._failing_since is None and not plan.details.get("clock"):
             self._failing_since = now
         self._publish(plan, utime)
 

@@ -228,6 +228,7 @@ def test_wall_clock_limits_apply_in_real_time_only(grid):
     impatient.reset()
     late = impatient.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0, realtime=True)
     assert late.status == STATUS_SAFE_STOP
+    assert late.details["clock"]  # the clock's fault, not the route's (no recovery for it)
 
 
 def test_a_solve_stopped_by_the_clock_keeps_the_warm_start(grid):
@@ -239,6 +240,7 @@ def test_a_solve_stopped_by_the_clock_keeps_the_warm_start(grid):
     cold = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.0)
     stopped = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.1, realtime=True)
     assert stopped.status == STATUS_SAFE_STOP and "WallTime" in stopped.reason
+    assert stopped.details["clock"]
     warm = planner.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.2)
     assert warm.status == STATUS_OK and warm.iterations < cold.iterations
 
