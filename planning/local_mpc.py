@@ -14,8 +14,9 @@ against the nearest map obstacles (`planning.obstacles`), e >= 0 an exactly pena
 Choices, and why:
 - The reference is the global plan's time parameterisation (`GlobalPath.times`; without it,
   its arc length at `reference_speed`): knot k's reference is where the plan is k dt after
-  the robot's nearest point; q_target is the last, the knots' modes and the cold start come
-  from the others. Tracking every knot's reference in the cost (`weights.track`) is off:
+  the robot's nearest point, but never past the end of the leg (a run of one mode) the robot
+  has not reached yet (`MpcBase._along`); q_target is the last, the knots' modes and the cold
+  start come from the others. Tracking every knot's reference in the cost (`weights.track`) is off:
   measured on paper_doorway it made the robot cut the corner before the side door, and the
   pair stalled there (`bench.local_planning` runs it as a variant).
 - Input-rate bounds make the executed motion the planned one: control's limiter moves the
