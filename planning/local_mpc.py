@@ -31,10 +31,12 @@ Choices, and why:
   the same mode schedule, primal only for another one (its multipliers mislead IPOPT).
   Where its time goes (CPU time on the guided loop; wall-clock profiles under load blamed
   the exact Hessian): a warm solve of ~4 iterations is ~16 ms, ~3 ms of it Python around
-  the solve, nearly all the rest IPOPT with MUMPS. The NLP's functions are C compiled at
-  build time (`make mpc`, `planning.mpc_codegen`; the interpreted NLP when no library
-  matches), a measured 0-10 % gain. A schedule that failed at the last solve can be retried
-  with fewer iterations (`retry_max_iterations`, off by default). A Gauss-Newton Hessian
+  the solve, nearly all the rest IPOPT with MUMPS (measured on an earlier machine; on the
+  2026-12-17 one, ~3.3 iterations and p50 5.9 ms, p95 8.1 ms in bench/local_planning).
+  The NLP's functions are C compiled at build time (`make mpc`, `planning.mpc_codegen`; the
+  interpreted NLP when no library matches), a measured 0-10 % gain (25 % on 12-17). A
+  schedule that failed at the last solve can be retried with fewer iterations
+  (`retry_max_iterations`, off by default). A Gauss-Newton Hessian
   for warm starts (`gauss_newton_hessian`) is an option, off: it changed the side-door
   manoeuvre of paper_doorway into a collision of the person with the jamb. FATROP (in CasADi)
   was measured too: ~3x less time per iteration than IPOPT, but from a warm start it took

@@ -243,12 +243,6 @@ def test_lockstep_mission_through_the_paper_doorway(doorway_metrics):
     assert m["robot_collisions"] == 0 and m["person_collisions"] == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known miss (README open issues): on the lattice default, seed 0 passes the side door "
-    "taut, with no slack phase (person clearance -0.019 m by the metrics' cell distance, no "
-    "collision); seeds 1-3 and 5 have 1-15 slack phases",
-)
 def test_the_paper_doorway_mission_has_a_slack_phase_at_the_side_door(doorway_metrics):
     m, _ = doorway_metrics
     assert len(m["slack_episodes"]) >= 1
