@@ -450,15 +450,12 @@ class MpcBase:
                 # good plan: it keeps warm-starting, where a cold start would miss the clock
                 # again on a loaded machine (measured: plans failed for tens of seconds).
                 self._prev = None
-            plan = self._fail(q, mode_now, u_exec, result.reason, start, result)
-            plan.details["clock"] = bool(result.details.get("out_of_time"))
-            return plan
+            clock = bool(result.details.get("out_of_time"))
+            return self._fail(q, mode_now, u_exec, result.reason, start, result, clock=clock)
         if realtime and result.solve_time_ms > 1e3 * self.deadline_s:
             # Too late to publish, but a valid solution: it still warm-starts the next solve.
             reason = f"late solve ({result.solve_time_ms:.0f} ms)"
-            plan = self._fail(q, mode_now, u_exec, reason, start, result)
-            plan.details["clock"] = True
-            return plan
+            return self._fail(q, mode_now, u_exec, reason, start, result, clock=True)
         return result
 
     def _effective_mode(self, q: np.ndarray, mode: int) -> int:
@@ -484,12 +481,15 @@ class MpcBase:
         reason: str,
         start: float,
         failed: LocalPlanResult | None = None,
+        *,
+        clock: bool = False,
     ) -> LocalPlanResult:
-        """The safe stop plan in place of a plan that cannot be trusted (`details["clock"]`:
-        the wall clock, not the plan, was at fault: real time only)."""
+        """The safe stop plan in place of a plan that cannot be trusted; `clock` (kept in
+        `details["clock"]`): the wall clock, not the plan, was at fault (real time only)."""
         mode = mode if mode in (SLACK, TAUT) else TAUT
         plan = safe_stop_plan(q, mode, u_now, self.params, self.safe, reason)
         plan.solver = f"{self.name}/safe_stop"
+        plan.details["clock"] = clock
         if failed is not None:
             plan.iterations = failed.iterations
         plan.solve_time_ms = (time.perf_counter() - start) * 1e3
@@ -690,14 +690,13 @@ class MpcBase:
         then repositions around the standing person, a repositioning (slack) where the robot
         starts the next pull, in the direction it leaves the person. Until the robot has
         reached that waypoint (within `pull_end_tolerance`, `pull_start_tolerance`), the
-        reference stops at it, in the
-        leg's mode, and is not matched beyond it. A horizon reaching past the end of a pull
-        put q_target on the slack leg, which turns back beside the pull: the robot aimed short
-        of the pull's end, or matched the slack leg early, and the person was left 0.3-0.5 m
-        short of where the plan repositions around them (paper_doorway seeds 4 and 5: the next
-        pull ran them into the side door's jamb); one reaching past the end of a slack leg cut
-        its curve, and the pull began 0.47 m aside and pulled the person into a door's jamb
-        (long_corridor seed 1)."""
+        reference stops at it, in the leg's mode, and is not matched beyond it. A horizon
+        reaching past the end of a pull put q_target on the slack leg, which turns back beside
+        the pull: the robot aimed short of the pull's end, or matched the slack leg early, and
+        the person was left 0.3-0.5 m short of where the plan repositions around them
+        (paper_doorway seeds 4 and 5: the next pull ran them into the side door's jamb); one
+        reaching past the end of a slack leg cut its curve, and the pull began 0.47 m aside and
+        pulled the person into a door's jamb (long_corridor seed 1)."""
         modes_given = len(ref_modes) == len(ref)
         # Progress is searched near the last match, so that a path passing the same place
         # twice (a slack repositioning) is followed in order; a new reference is searched whole.
