@@ -137,9 +137,13 @@ def test_frames_without_a_recent_gimbal_state_are_invalid():
     assert "camera direction unknown" in camera.last_error
 
 
-def test_missing_camera_and_calibration_are_one_line_errors(tmp_path):
+def test_a_missing_calibration_is_a_one_line_error(tmp_path):
     with pytest.raises(DeviceError, match=r"camera: .*nope.xml: cannot read"):
         CameraNode.from_config(CameraConfig(str(tmp_path), str(tmp_path / "nope.xml")))
+
+
+@needs_data  # a readable calibration, so that the missing camera is what the error names
+def test_a_missing_camera_is_a_one_line_error(tmp_path):
     cmd = [sys.executable, "-m", "apps.camera", "--source", str(tmp_path / "video0"),
            "--intrinsics", str(XML)]  # fmt: skip
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=60)

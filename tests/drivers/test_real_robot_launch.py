@@ -21,9 +21,12 @@ from bench.fault_processes import live_command_lines
 from lcmtypes.process_status_lcmt import process_status_lcmt
 from tests.conftest import ROOT, SCENARIOS, SHARED_DATA, private_lcm_url
 
-pytestmark = pytest.mark.slow
-
 RGBD = SHARED_DATA / "rgbd"
+# The camera driver replays the shared real frames: without them there is no camera to start.
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(not RGBD.is_dir(), reason="shared real data not present"),
+]
 DRIVERS = ("rplidar", "camera", "gimbal_leash")
 
 

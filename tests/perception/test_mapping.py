@@ -211,7 +211,6 @@ def test_lcm_log_without_scans_is_a_user_error(tmp_path):
         records_from_lcm_log(p, MappingConfig())
 
 
-@pytest.mark.skipif(not INTEL.exists(), reason="real data not present")
 def _map_head(log_path, scans: int) -> tuple[dict, dict]:
     """Relations metric of our trajectory and of the raw odometry over a log's first scans."""
     log = load_clf(log_path, max_scans=scans)
@@ -224,6 +223,7 @@ def _map_head(log_path, scans: int) -> tuple[dict, dict]:
     return relations_error(res.times, res.poses, rel), relations_error(log.times, log.odometry, rel)
 
 
+@pytest.mark.skipif(not INTEL.exists(), reason="real data not present")
 def test_intel_slice_beats_odometry():
     ours, odo = _map_head(INTEL, 600)
     assert ours["relations_used"] == odo["relations_used"] > 30
