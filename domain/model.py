@@ -8,6 +8,10 @@ is at x_h = x - l e_l. Write psi = theta - phi.
 Taut (l = l0): the person walks along the leash; the robot's velocity is discounted by the
 person's drag (alpha_x, alpha_y, alpha_theta) and only the part of its motion perpendicular to
 the leash turns the leash:  psi_dot = alpha_phi (e_l x v_W) / l0.
+A person who walks at an angle delta to the leash (`walk_offset`, left positive; 0 in the
+paper's model, estimated online by planning/person_walk.py) also turns it by their own sideways
+speed: psi_dot = (alpha_phi (e_l x v_W) - tan(delta) (alpha v_W) . e_l) / l0. Pulled straight,
+such a person settles beside the robot's track, l0 sin(delta) to the side.
 Slack (l < l0): the person stands still and the robot moves freely:
 l_dot = v_W . e_l, psi_dot = (e_l x v_W) / l. In both modes phi_dot = theta_dot - psi_dot.
 
@@ -22,7 +26,7 @@ one place.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import casadi as ca
@@ -72,6 +76,8 @@ class ModelParams:
     # Taut, the person may trail up to this much beyond l0: leash and arm give under the pull
     # (the top of the tension band at full speed, ~140 N, over ~450 N/m) [m]
     max_stretch: float = 0.3
+    # The person walks this angle to the left of the leash's pull (right if negative) [rad]
+    walk_offset: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.alpha) != 4 or not all(0.0 <= a <= 1.5 for a in self.alpha):
@@ -80,6 +86,8 @@ class ModelParams:
             raise ValueError("leash_length must exceed min_leash")
         if self.max_stretch < 0.0:
             raise ValueError("max_stretch must be >= 0")
+        if isinstance(self.walk_offset, int | float) and not abs(self.walk_offset) < 1.0:
+            raise ValueError(f"walk_offset must be within (-1, 1) rad, got {self.walk_offset}")
 
     @property
     def system_length(self) -> float:
@@ -121,7 +129,8 @@ def taut_rates(q: Q, u: U, p: ModelParams) -> Q:
     vwx, vwy = world_velocity(q.theta, u.vx, u.vy)
     ex, ey = leash_unit(q.theta, q.phi)
     theta_dot = ath * u.omega
-    psi_dot = aphi * _cross(ex, ey, vwx, vwy) / p.leash_length
+    sideways = _lib(q.theta, p.walk_offset).tan(p.walk_offset) * (ax * vwx * ex + ay * vwy * ey)
+    psi_dot = (aphi * _cross(ex, ey, vwx, vwy) - sideways) / p.leash_length
     return Q(ax * vwx, ay * vwy, theta_dot, theta_dot - psi_dot, 0.0 * q.l)
 
 
@@ -199,12 +208,17 @@ def step(q: np.ndarray, u: np.ndarray, mode: int, dt: float, p: ModelParams) -> 
 
 
 def casadi_rates(p: ModelParams) -> ca.Function:
-    """f(q, u, s) -> q_dot as a CasADi Function, s in [0, 1] blending slack (0) and taut (1)."""
+    """f(q, u, s, delta) -> q_dot as a CasADi Function, s in [0, 1] blending slack (0) and taut
+    (1), delta the person's walk offset (an input: the planner sets it at every solve; p's own
+    `walk_offset` is not used)."""
     q = ca.SX.sym("q", 5)
     u = ca.SX.sym("u", 3)
     s = ca.SX.sym("s")
-    qd = rates(Q(*ca.vertsplit(q)), U(*ca.vertsplit(u)), s, p)
-    return ca.Function("hybrid_rates", [q, u, s], [ca.vertcat(*qd)], ["q", "u", "s"], ["qdot"])
+    delta = ca.SX.sym("walk_offset")
+    qd = rates(Q(*ca.vertsplit(q)), U(*ca.vertsplit(u)), s, replace(p, walk_offset=delta))
+    return ca.Function(
+        "hybrid_rates", [q, u, s, delta], [ca.vertcat(*qd)], ["q", "u", "s", "delta"], ["qdot"]
+    )
 
 
 def casadi_tension(p: ModelParams) -> ca.Function:

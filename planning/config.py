@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from planning.global_planner import GlobalPlannerConfig
+from planning.person_walk import WalkOffsetConfig
 
 
 @dataclass(frozen=True)
@@ -165,6 +166,8 @@ class PlanningConfig:
     safe: SafePlanConfig = field(default_factory=SafePlanConfig)
     progress: ProgressConfig = field(default_factory=ProgressConfig)
     global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
+    # The person's walk offset, estimated from the hybrid states for the local MPC's model
+    walk_offset: WalkOffsetConfig = field(default_factory=WalkOffsetConfig)
 
     def __post_init__(self) -> None:
         if self.formulation not in ("fast", "paper"):

@@ -208,7 +208,7 @@ def build_nlp(
 
     Parameters: q0 (5), u_prev (3), q_target (5), schedule s (N), reference robot positions
     at knots 1..N-1 (2 x (N-1)), robot and person obstacle circles (3 x K each), the fixed
-    horizon (1)."""
+    horizon (1), the person's walk offset (1, `ModelParams.walk_offset`)."""
     lay = Layout(cfg.knots, integer_modes, free_time)
     n, k_obs, w_ = cfg.knots, cfg.obstacles.count, cfg.weights
     f_rates, f_tension = casadi_rates(params), casadi_tension(params)
@@ -219,8 +219,9 @@ def build_nlp(
     p_ref = ca.SX.sym("ref", 2, n - 1)
     p_obs_r, p_obs_h = ca.SX.sym("obs_r", 3, k_obs), ca.SX.sym("obs_h", 3, k_obs)
     p_t = ca.SX.sym("t_fixed")
+    p_delta = ca.SX.sym("walk_offset")
     params_vec = ca.vertcat(
-        p_q0, p_u0, p_target, p_s, ca.vec(p_ref), ca.vec(p_obs_r), ca.vec(p_obs_h), p_t
+        p_q0, p_u0, p_target, p_s, ca.vec(p_ref), ca.vec(p_obs_r), ca.vec(p_obs_h), p_t, p_delta
     )
     stages = [ca.SX.sym(f"w{k}", lay.stage) for k in range(n)]
     z_n, e_n = ca.SX.sym("zN", lay.NZ), ca.SX.sym("eN", lay.NE)
@@ -232,7 +233,7 @@ def build_nlp(
         return stages[k][: lay.NZ] if k < n else z_n
 
     def shoot(q: ca.SX, u: ca.SX, s: ca.SX) -> ca.SX:
-        return rk4(lambda x: f_rates(x, u, s), q, h)
+        return rk4(lambda x: f_rates(x, u, s, p_delta), q, h)
 
     def obstacle_rows(q: ca.SX, e: ca.SX) -> list[ca.SX]:
         xh = f_person(q)
@@ -541,7 +542,7 @@ class MpcBase:
                 ref_xy,
                 obs_r.T.ravel(order="F"),
                 obs_h.T.ravel(order="F"),
-                [horizon],
+                [horizon, self.params.walk_offset],
             ]
         )
 

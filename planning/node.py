@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from planning.global_planner import GlobalPath, PersonGoal, plan_global
 from planning.lattice_planner import LatticeSearch
 from planning.local_mpc import FastLocalPlanner, MpcBase
 from planning.local_mpc_paper import PaperLocalPlanner
+from planning.person_walk import WalkOffsetEstimator
 from planning.progress import ProgressMonitor, Recovery
 from planning.safe_plan import (
     STATUS_GOAL_REACHED,
@@ -131,6 +133,13 @@ class PlanningNode(Node):
         self.solve_times: deque[float] = deque(maxlen=200)
         self.last_reason = ""
         self.progress = ProgressMonitor(cfg.progress)
+        # The paper-faithful baseline keeps the paper's person, who walks along the leash.
+        walk = (
+            cfg.walk_offset
+            if cfg.formulation == "fast"
+            else replace(cfg.walk_offset, enabled=False)
+        )
+        self.walk = WalkOffsetEstimator(walk)
         self.avoid: list[tuple[float, float, float]] = []  # blocked places for this goal
         self.recoveries: list[Recovery] = []
         self._stalls_in_a_row = 0
@@ -158,6 +167,9 @@ class PlanningNode(Node):
     # --- inputs --------------------------------------------------------------------------
     def on_state(self, msg: hybrid_state_lcmt) -> None:
         self.state_msg = msg
+        q = Q(msg.x, msg.y, msg.theta, msg.phi, msg.l)
+        if msg.valid and all(math.isfinite(v) for v in q):
+            self.walk.update(msg.utime * 1e-6, q, int(msg.mode))
 
     def on_goal(self, msg: guide_goal_lcmt) -> None:
         self.goal = person_goal(msg) if msg.valid else None
@@ -216,6 +228,7 @@ class PlanningNode(Node):
             why = "no global path" if self.path is None else f"no global path: {self.path.reason}"
             self._publish(self._stop(q, mode, why, now, status=STATUS_NO_PATH), utime)
             return
+        self.planner.params = replace(self.planner.params, walk_offset=self.walk.offset)
         plan = self.planner.solve(
             q,
             mode,
@@ -462,6 +475,7 @@ class PlanningNode(Node):
             "recovery_count": len(self.recoveries),
             "recoveries": [r.as_dict() for r in self.recoveries[-MAX_RECOVERIES_SHOWN:]],
             "last_reason": self.last_reason,
+            "walk_offset_deg": math.degrees(self.walk.offset),
         }
         if t.size:
             detail.update(

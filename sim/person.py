@@ -42,7 +42,7 @@ class Person:
         self.v_par = 0.0  # along the heading [m/s]
         self.v_perp = 0.0  # to the left of the heading [m/s]
         self.effort = 0.0  # OU walking-effort variation [-]
-        self.phase = 0.0  # step phase [rad]
+        self.phase = 0.0  # stride phase, two steps per 4 pi [rad]
         self.hesitating = 0.0  # time left in the current hesitation [s]
         self.stopping = 0.0  # time left in the current stop [s]
         self.wander = 0.0  # current random heading offset [rad]
@@ -87,8 +87,10 @@ class Person:
             )
             self.hesitating = max(0.0, self.hesitating - dt)
             if walking:
-                self.phase = (self.phase + 2 * math.pi * c.step_frequency * dt) % (2 * math.pi)
-                sway = c.sway_force * math.sin(0.5 * self.phase)  # one sway per stride
+                # A stride is two steps: the phase runs over 4 pi so that the sway, one per
+                # stride, goes left and right (wrapped at 2 pi it only ever pushed left).
+                self.phase = (self.phase + 2 * math.pi * c.step_frequency * dt) % (4 * math.pi)
+                sway = c.sway_force * math.sin(0.5 * self.phase)
                 if self.hesitating == 0.0 and self.rand.uniform() < c.hesitation_rate * dt:
                     self.hesitating = c.hesitation_duration
             hesitation = c.hesitation_strength if self.hesitating > 0.0 else 0.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -124,12 +125,25 @@ def test_symbolic_and_numeric_agree():
     for _ in range(20):
         q = rng.uniform([-5, -5, -3, -1.5, 0.6], [5, 5, 3, 1.5, 1.2])
         u = _random_inputs(rng, 1)[0]
+        delta = rng.uniform(-0.4, 0.4)
         for mode in (SLACK, TAUT):
-            num = np.array(rates(Q(*q), U(*u), mode, P), dtype=float)
-            sym = np.array(f(q, u, mode)).ravel()
+            num = np.array(rates(Q(*q), U(*u), mode, replace(P, walk_offset=delta)), dtype=float)
+            sym = np.array(f(q, u, mode, delta)).ravel()
             np.testing.assert_allclose(sym, num, rtol=1e-12, atol=1e-12)
         assert float(ft(q, u)) == pytest.approx(float(tension_model(Q(*q), U(*u), P)))
         np.testing.assert_allclose(np.array(fp(q)).ravel(), person_position(Q(*q)))
+
+
+def test_a_person_walking_off_the_leash_settles_beside_the_robots_track():
+    delta = 0.3
+    p = replace(P, walk_offset=delta)
+    q = np.array([0.0, 0.0, 0.0, 0.0, p.leash_length])  # person straight behind
+    for _ in range(2000):  # 20 s straight ahead at 0.6 m/s, taut
+        q, _, _ = step(q, np.array([0.6, 0.0, 0.0]), TAUT, 0.01, p)
+    _, yh = person_position(Q(*q))
+    assert yh == pytest.approx(p.leash_length * math.sin(delta), abs=0.01)  # to the left
+    q0 = np.array([0.0, 0.0, 0.0, 0.0, P.leash_length])
+    assert np.array(rates(Q(*q0), U(0.6, 0.0, 0.0), TAUT, P))[3] == 0.0  # the paper's person
 
 
 def test_numpy_batches_evaluate_like_single_states():

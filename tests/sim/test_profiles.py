@@ -91,6 +91,16 @@ def test_an_offset_walker_keeps_beside_the_robots_track():
     assert abs(default[:, 3].mean()) < 0.02
 
 
+def test_a_swaying_walker_sways_both_ways_and_keeps_to_the_track():
+    cfg = dataclasses.replace(
+        PersonConfig(**PERSON_PROFILES["swaying"]), wander_angle=0.0, hesitation_rate=0.0
+    )
+    p = Person(cfg, 0.0, DT, RandomStream(np.random.default_rng(0)), noise=True)
+    vy = np.array([p.step(60.0, 0.0)[1] for _ in range(round(20.0 / DT))])[round(2.0 / DT) :]
+    assert abs(vy.mean()) < 0.01  # [m/s]: no side preferred
+    assert vy.std() > 0.03  # but it does sway
+
+
 def test_hesitant_stops_last_one_to_two_seconds_and_slow_the_person():
     cfg = dataclasses.replace(PersonConfig(), stop_rate=0.5)
     p = Person(cfg, 0.0, DT, RandomStream(np.random.default_rng(2)), noise=True)
