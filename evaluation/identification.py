@@ -44,6 +44,7 @@ class _Alpha(NamedTuple):
 
     alpha: tuple
     leash_length: float
+    walk_offset: float = 0.0  # the paper's person, who walks along the leash
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ class _P:
     def __init__(self, alpha):
         self.alpha = alpha
         self.leash_length = L0
+        self.walk_offset = 0.0
 
 
 def synthetic(alpha, beta1, beta2, noise, seconds=120.0, seed=0) -> Recording:
