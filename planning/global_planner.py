@@ -42,12 +42,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from ompl import base as ob
 
-from domain.model import TAUT, ModelParams, Q, person_position
+from domain.model import SLACK, TAUT, ModelParams, Q, person_position
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from lcmtypes.global_path_lcmt import global_path_lcmt
@@ -108,6 +109,12 @@ class GlobalPlannerConfig:
     heuristic_weight: float = 1.3  # >1 trades the cost bound for speed [-]
     shot_range: float = 4.0  # Dubins shots to the goal from this close [m]
     reach_resolution: float = 0.1  # cell of the person's 2-D Dijkstra [m]
+    # A lattice exhausted within `pinch_states` states is a pinch: the pair stands where few
+    # motions are clear (mid-mission, in a door at an angle: 3-7 states). The robot may first
+    # walk toward the standing person by one of `back_off_m` (slack) and plan from there; only
+    # when none helps is the exhaustion the planner's answer [-, m]
+    pinch_states: int = 200
+    back_off_m: tuple[float, ...] = (0.3, 0.45, 0.15)
     # The output.
     waypoint_spacing: float = 0.25  # robot path distance between waypoints [m]
 
@@ -159,6 +166,53 @@ class GlobalPath:
         return self.status in DEFINITE_FAILURES or (
             self.status == STATUS_UNREACHABLE and self.exhausted
         )
+
+
+def backed_off(
+    grid: OccupancyGrid,
+    q: np.ndarray,
+    goal: PersonGoal,
+    params: ModelParams,
+    cfg: GlobalPlannerConfig,
+    fp: Footprint,
+    pinched: SearchResult,
+    **kw: Any,
+) -> GlobalPath | None:
+    """Out of a pinch: the robot walks straight toward the standing person (slack; the
+    person and the leash's line stay where they are) by the first of `cfg.back_off_m` that is
+    clear and leaves a route, and that route follows. None when no back-off helps."""
+    psi = float(q[2] - q[3])
+    ex, ey = math.cos(psi), math.sin(psi)
+    for d in cfg.back_off_m:
+        if q[4] - d < params.min_leash:
+            continue
+        qb = q.copy()
+        qb[0], qb[1], qb[4] = q[0] - d * ex, q[1] - d * ey, q[4] - d
+        if fp.segment_slack(q[0], q[1], qb[0], qb[1], fp.robot_threshold) < 0.0:
+            continue
+        path = plan_global(grid, qb, goal, params, cfg, back_off=False, **kw)
+        if not path.ok:
+            continue
+        n = math.ceil(d / cfg.waypoint_spacing - 1e-9)
+        back = q + np.linspace(0.0, 1.0, n + 1)[:-1, None] * (qb - q)
+        waypoints = np.vstack([back, path.waypoints])
+        modes = np.concatenate([np.full(n, SLACK), path.modes]).astype(np.int8)
+        times = path_times(waypoints, modes, cfg)
+        why = (
+            f"backed {d:.2f} m toward the person out of a pinch (the lattice from the pair's "
+            f"state: exhausted after {pinched.expansions} states)"
+        )
+        return replace(
+            path,
+            waypoints=waypoints,
+            modes=modes,
+            length=path.length + d,
+            times=times,
+            time_estimate_s=float(times[-1]),
+            cost=float(times[-1]),
+            note="; ".join(n for n in (why, path.note) if n),
+        )
+    return None
 
 
 def robot_goal(person_goal_x: float, person_goal_y: float, theta: float, params: ModelParams):
@@ -320,6 +374,7 @@ def plan_global(
     realtime: bool = False,
     leash_stiffness: float = math.inf,
     resume: LatticeSearch | None = None,
+    back_off: bool = True,
 ) -> GlobalPath:
     """A path for robot and person from q_start = (x, y, theta, phi, l) to the person goal, or a
     failure status with its reason. `avoid`: discs (x, y, radius) the person's centre must not
@@ -330,7 +385,8 @@ def plan_global(
     `resume`: the `search` of an earlier failed plan to the same goal on the same map, from a
     start the caller knows has not moved: the lattice search goes on from where its budget
     stopped it (another cfg.max_expansions, and in real time cfg.time_limit) instead of
-    repeating the same expansions."""
+    repeating the same expansions. `back_off`: out of a pinch, try backing the robot toward
+    the person first (`backed_off`)."""
     t0 = time.perf_counter()
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
@@ -395,6 +451,10 @@ def plan_global(
         start = (px, py, psi, float(q_start[4]))
         result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
+        if result.exhausted and result.expansions <= cfg.pinch_states and back_off:
+            kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
+            if (out := backed_off(grid, q_start, goal, params, cfg, fp, result, **kw)) is not None:
+                return replace(out, plan_time_ms=(time.perf_counter() - t0) * 1e3)
         resumable = None if result.exhausted else search
         return failed(
             STATUS_UNREACHABLE, result.reason, name, t0, final.note, result.exhausted, resumable

@@ -125,6 +125,7 @@ class PlanningNode(Node):
         self._path_msg: global_path_lcmt | None = None
         self.plan_note = ""  # what the planner relaxed to plan (GlobalPath.note), "" if nothing
         self.unreachable = ""  # why the current goal cannot be reached, "" while it may be
+        self._routed: set[tuple] = set()  # goals a route was found to on the current map
         self.last_plan: LocalPlanResult | None = None
         self._last_plan_utime = 0
         self.plan_id = 0
@@ -191,6 +192,7 @@ class PlanningNode(Node):
             self._grid_key = key
             self.path = None  # a new map invalidates the path, and may make the goal reachable
             self.unreachable = ""
+            self._routed.clear()
 
     # --- the 10 Hz loop --------------------------------------------------------------------
     def plan(self) -> None:
@@ -330,8 +332,20 @@ class PlanningNode(Node):
                                    f"{path.reason}; planning without them", now)  # fmt: skip
             self.avoid.clear()
             path = plan_global(self.grid, q, self.goal, self.params, cfg, **kw)
+        was_routed = self.path is not None and self.path.ok
         self.path, self.plan_note = path, path.note
-        self.unreachable = f"goal unreachable: {path.reason}" if path.definite else ""
+        # An exhausted lattice proves the goal unreachable from where the pair stands; if a
+        # route to it was found on this map before, the pair is pinched (tracking error in a
+        # door), not the goal unreachable: it stands and retries.
+        pinched = path.exhausted and goal_key in self._routed
+        if pinched and was_routed:  # said once, not at every retry
+            self._record("replan", f"no route from here ({path.reason}), but the goal had "
+                                   "one: the pair is pinched; retrying", now)  # fmt: skip
+        self.unreachable = (
+            f"goal unreachable: {path.reason}" if path.definite and not pinched else ""
+        )
+        if path.ok:
+            self._routed.add(goal_key)
         self._path_goal, self._path_utime = goal_key, now
         self.replans += 1
         self.planner.reset()

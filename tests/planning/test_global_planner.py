@@ -241,6 +241,28 @@ def test_a_corner_door_flush_with_the_corridor_end_exhausts_the_lattice():
     assert short.reason == "no path found within 2000 expansions"
 
 
+# Pair states just through door_straight_080's door, turned against it: pinched (3-7 lattice
+# states reachable), found by sampling the door's surroundings.
+PINCHED = [7.312, 4.206, 0.427, -0.262, 1.073]
+PINCHED_FOR_GOOD = [7.524, 4.108, 0.252, -0.099, 1.033]
+
+
+def test_a_pinched_pair_backs_toward_the_person_and_then_plans():
+    scenario, grid = load("door_straight_080")
+    goal = person_goal(scenario)
+    q = np.array(PINCHED)
+    stuck = plan_global(grid, q, goal, MODEL, dataclasses.replace(CONFIG, back_off_m=()))
+    assert stuck.exhausted and "exhausted: all 3 states" in stuck.reason
+    path = plan_global(grid, q, goal, MODEL, CONFIG)
+    check_path(grid, path, q, goal)
+    assert path.note.startswith("backed 0.30 m toward the person out of a pinch")
+    back = path.waypoints[:3]  # 0.3 m in two steps, slack, the person standing
+    assert np.all(path.modes[:2] == SLACK) and back[-1, 4] == pytest.approx(q[4] - 0.3)
+    np.testing.assert_allclose(persons(back), persons(q[None].repeat(3, 0)), atol=1e-12)
+    for_good = plan_global(grid, np.array(PINCHED_FOR_GOOD), goal, MODEL, CONFIG)
+    assert for_good.exhausted and for_good.definite  # no back-off helps: the lattice's answer
+
+
 def test_furnished_room_takes_the_direct_gap():
     room = draw((12.0, 8.0), [(0.2, 11.8, 0.2, 7.8)], "furnished")
     # Tables and shelves across the way: gaps 1.1 m on the line to the goal, 1.4 m elsewhere.

@@ -229,6 +229,27 @@ def test_an_unreachable_goal_is_said_at_once_and_not_retried(where, scenario, go
     assert detail["unreachable"] == first.reason and status[-1].state == NodeState.DEGRADED
 
 
+def test_a_pair_pinched_mid_mission_is_not_told_its_goal_is_unreachable():
+    # door_straight_080: routed from the start; then the pair stands where the lattice is
+    # exhausted after 7 states and no back-off helps (tests/planning/test_global_planner.py).
+    # That proves nothing about the goal, which had a route: no `unreachable`, a retry.
+    scenario = SCENARIOS / "door_straight_080"
+    rt, feeder, node, plans, paths, status, _ = run((11.0, 4.0), scenario=scenario, theta=None)
+    rt.run_for(0.5)
+    assert paths[-1].status == global_path_lcmt.OK
+    feeder.q, feeder.mode = np.array([7.524, 4.108, 0.252, -0.099, 1.033]), SLACK
+    feeder.frozen = True
+    rt.run_for(0.1)
+    node._plan_path(feeder.q, node.now_utime(), (node.goal_id, node.goal), keep_window=False)
+    rt.run_for(2.0)
+    assert paths[-1].status == global_path_lcmt.UNREACHABLE and "exhausted" in paths[-1].reason
+    assert node.unreachable == "" and plans[-1].status == local_plan_lcmt.NO_PATH
+    assert node.replans >= 3  # retried every second
+    pinched = [r for r in node.recoveries if "the pair is pinched" in r.reason]
+    assert len(pinched) == 1  # said once
+    assert json.loads(status[-1].detail)["unreachable"] == ""
+
+
 def test_a_search_cut_short_by_its_budget_is_resumed_on_the_retry():
     # paper_doorway's route takes the lattice ~2400 expansions; with a budget of 1000 a plan,
     # the first search is cut short (no path yet, retried) and each retry, the pair standing,
