@@ -45,6 +45,10 @@ class ObstacleConfig:
     search_radius: float = 2.0  # consider cells within this of the predicted path [m]
     spacing: float = 0.3  # chosen circles are at least this far apart [m]
     margin: float = 0.05  # d, clearance beyond both radii [m]
+    # The person's clearance grows over the horizon by up to this much at its end (linear in
+    # the knot's time): a person's position is known now and less sure later (the default sim
+    # person is 3-7 cm off the prediction 1 s ahead). Only d counts for rejecting a plan [m]
+    person_growth: float = 0.08
     # Exact penalty on the soft constraints' slack (per metre, per knot): far above the
     # constraints' multipliers, so no slack is used while a clear plan exists; a plan using
     # more slack than `margin` touches an obstacle and is rejected [1/m]

@@ -184,6 +184,11 @@ class _Previous:
     lam_x: np.ndarray
 
 
+def person_growth(cfg: LocalMpcConfig, k: int) -> float:
+    """The person's extra clearance at knot k of N (`ObstacleConfig.person_growth`) [m]."""
+    return cfg.obstacles.person_growth * k / cfg.knots
+
+
 def build_nlp(
     params: ModelParams,
     cfg: LocalMpcConfig,
@@ -235,12 +240,12 @@ def build_nlp(
     def shoot(q: ca.SX, u: ca.SX, s: ca.SX) -> ca.SX:
         return rk4(lambda x: f_rates(x, u, s, p_delta), q, h)
 
-    def obstacle_rows(q: ca.SX, e: ca.SX) -> list[ca.SX]:
+    def obstacle_rows(q: ca.SX, e: ca.SX, k: int) -> list[ca.SX]:
         xh = f_person(q)
         rows = []
         for obs, pos, radius, slack in (
             (p_obs_r, q[:2], params.robot_radius, e[0]),
-            (p_obs_h, xh, params.person_radius, e[1]),
+            (p_obs_h, xh, params.person_radius + person_growth(cfg, k), e[1]),
         ):
             for j in range(k_obs):
                 need = cfg.obstacles.margin + radius + obs[2, j]
@@ -297,12 +302,12 @@ def build_nlp(
         yaw_step = control.max_yaw_accel * h
         add([du[2] - yaw_step, -du[2] - yaw_step], -ca.inf, 0.0)
         if k > 0:
-            add(obstacle_rows(q, e), 0.0, ca.inf)
+            add(obstacle_rows(q, e, k), 0.0, ca.inf)
             cost += w_.s_dforce * (f - z[lay.F_PREV]) ** 2
             cost += w_.track * ca.sumsqr(q[:2] - p_ref[:, k - 1])
         cost += ca.bilin(r_input, u, u) + w_.s_force * f + w_.s_slack * (l0 - q[4])
         cost += cfg.obstacles.penalty * ca.sum1(e)
-    add(obstacle_rows(z_n[:NX], e_n), 0.0, ca.inf)
+    add(obstacle_rows(z_n[:NX], e_n, n), 0.0, ca.inf)
     cost += cfg.obstacles.penalty * ca.sum1(e_n)
     err = z_n[:NX] - p_target
     cost += ca.bilin(ca.diag(ca.DM(w_.q_terminal)), err, err) + w_.s_time * horizon
@@ -558,8 +563,10 @@ class MpcBase:
             schedule = np.round(stages[:, lay.E + lay.NE])
         modes = np.append(schedule, schedule[-1]).astype(np.int8)
         times = np.linspace(0.0, horizon, n + 1)
-        slack = max(float(stages[:, lay.E : lay.E + lay.NE].max()), float(terminal[-2:].max()))
-        return states, inputs, forces, modes, times, slack
+        # The deepest intrusion on the margin d: the person's slack first pays its growth.
+        slack = np.vstack([stages[:, lay.E : lay.E + lay.NE], terminal[-2:]])
+        slack[:, 1] -= [person_growth(self.cfg, k) for k in range(n + 1)]
+        return states, inputs, forces, modes, times, float(slack.max())
 
     def _pack_guess(
         self,

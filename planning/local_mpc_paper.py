@@ -19,10 +19,13 @@ import ctypes
 import os
 import sys
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 
-from planning.config import LocalMpcConfig
+from control.config import ControlConfig
+from domain.model import ModelParams
+from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.local_mpc import MpcBase, Nlp, build_nlp
 from planning.safe_plan import LocalPlanResult
 
@@ -74,6 +77,17 @@ class PaperLocalPlanner(MpcBase):
     """Integer mode variables (bonmin B-BB), free final time, cold start from the reference."""
 
     name = "bonmin-minlp"
+
+    def __init__(
+        self,
+        params: ModelParams,
+        cfg: LocalMpcConfig,
+        safe: SafePlanConfig,
+        control: ControlConfig | None = None,
+    ) -> None:
+        # The paper's clearance: the margin d alone, the same at every knot.
+        paper = replace(cfg, obstacles=replace(cfg.obstacles, person_growth=0.0))
+        super().__init__(params, paper, safe, control)
 
     @property
     def deadline_s(self) -> float:
