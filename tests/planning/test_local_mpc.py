@@ -417,3 +417,23 @@ def test_each_leg_is_followed_to_its_end_before_the_next(fast):
     q[:2] = start[:2] + np.array([0.2, 0.0])
     along, knot_modes = fast._along(q, ref, modes, times)
     assert along[-1, 1] > start[1] + 1.0 and knot_modes[-1] == TAUT
+
+
+def test_the_persons_clearance_grows_over_the_horizon_but_only_the_margin_rejects():
+    # A pull along a wall with the person 0.075 m clear beyond their radius: more than the
+    # margin d (0.05) but less than d plus the growth at the horizon's end (0.13). The plan is
+    # accepted, and it leads the person away from the wall as its knots go on.
+    grid = OccupancyGrid.load(SCENARIOS / "open_room" / "map.yaml")
+    q = np.array([3.0, 0.47, 0.0, 0.0, PARAMS.leash_length])
+    clear = grid.distance_at(*person_position(Q(*q)), blocked=True) - PARAMS.person_radius
+    assert CFG.obstacles.margin < clear < CFG.obstacles.margin + CFG.obstacles.person_growth
+    ref = line(q, np.array([6.0, 0.47, 0.0, 0.0, PARAMS.leash_length]))
+    u_now = np.array([0.5, 0.0, 0.0])
+    final_y = {}
+    for growth in (0.0, CFG.obstacles.person_growth):
+        cfg = replace(CFG, obstacles=replace(CFG.obstacles, person_growth=growth))
+        mpc = FastLocalPlanner(PARAMS, cfg, SAFE)
+        plan = mpc.solve(q, TAUT, ref, np.ones(len(ref)), grid, t_now=0.0, u_now=u_now)
+        check_plan(plan, q, grid, u_now)
+        final_y[growth] = float(person_position(Q(*plan.states[-1]))[1])
+    assert final_y[CFG.obstacles.person_growth] > final_y[0.0] + 0.02  # [m], off the wall
