@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from control.config import ControlConfig
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Goal, Scenario
 from domain.stack import SIMULATED_NODES, build_nodes
@@ -29,11 +30,14 @@ from evaluation.mission import MissionNode
 from evaluation.mission_log import MissionLog
 from evaluation.run_folder import LOG_NAME, write_report
 from lcmtypes.estop_lcmt import estop_lcmt
+from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.health import ChannelHealth
 from runtime.input_bounds import LOAD_CELL_FULL_SCALE_N
 from runtime.lockstep import LockstepRuntime
 from runtime.node import Node
 from runtime.services import SERVICES
+from sim.config import SimConfig
 from sim.node import SimNode
 
 STILL = 0.05  # the robot counts as stopped below this true speed [m/s]
@@ -313,7 +317,8 @@ class LockstepFaultRun:
         run_info = {"outcome": mission.outcome, "outcome_reason": mission.outcome_reason,
                     "runtime": "lockstep", "seed": self.seed, "fault": fault.name}  # fmt: skip
         metrics = write_report(run_dir / LOG_NAME, run_dir, scenario.model, self.grid, run_info)
-        row = judge(fault, self.truth, self.grid, scenario, run_dir)
+        assert mission.start_utime is not None
+        row = judge(fault, self.truth, self.grid, scenario, run_dir, mission.start_utime)
         row.update(
             runtime="lockstep",
             outcome=mission.outcome,
@@ -368,15 +373,20 @@ def _shape(phrase: str) -> str:
     return re.sub(r"-?\d+(\.\d+)?", "#", phrase)
 
 
-def judge(fault: Fault, truth, grid: OccupancyGrid, scenario: Scenario, run_dir: Path) -> dict:
-    """Stop latency and clearance from the ground truth, log integrity from the log file."""
+def judge(
+    fault: Fault, truth, grid: OccupancyGrid, scenario: Scenario, run_dir: Path, start_utime: int
+) -> dict:
+    """Stop latency and clearance from the ground truth, log integrity from the log file. The
+    latency is taken twice: from the fault, and from the moment the stack had grounds to stop
+    (`stale_at`), which the issue's 100 ms target counts from."""
     arr = np.asarray(truth, dtype=float).reshape(-1, 4)
     after = arr[arr[:, 0] >= fault.at_s]
-    latency = None
-    if after.size:
-        still = np.nonzero(after[:, 1] < STILL)[0]
-        if still.size:
-            latency = float(after[still[0], 0] - fault.at_s)
+    latency = still_after(arr, fault.at_s)
+    log = MissionLog.load(run_dir / LOG_NAME) if (run_dir / LOG_NAME).exists() else None
+    stale = None if log is None else stale_at(fault, log, start_utime, scenario)
+    stale_row = {"stale_s": None, "still_after_stale_s": None}
+    if stale is not None:
+        stale_row = {"stale_s": stale - fault.at_s, "still_after_stale_s": still_after(arr, stale)}
     clearance = None
     if after.size:
         d = grid.distance_at(after[:, 2], after[:, 3]) - scenario.model.person_radius
@@ -386,10 +396,58 @@ def judge(fault: Fault, truth, grid: OccupancyGrid, scenario: Scenario, run_dir:
         "fault": fault.name,
         "speed_at_fault_mps": float(after[0, 1]) if after.size else None,
         "stop_latency_s": latency,
+        **stale_row,
         "max_speed_in_fault_mps": float(window[:, 1].max()) if window.size else None,
         "min_person_clearance_after_m": clearance,
         **log_integrity(run_dir / LOG_NAME),
     }
+
+
+def still_after(truth: np.ndarray, t_s: float) -> float | None:
+    """From `t_s` to the first ground-truth sample (50 Hz) at or after it with the robot still
+    [s]: the sample, not an interpolation, so never earlier than the true crossing."""
+    after = truth[truth[:, 0] >= t_s - 1e-9]
+    still = np.nonzero(after[:, 1] < STILL)[0]
+    return float(after[still[0], 0] - t_s) if still.size else None
+
+
+def stale_at(fault: Fault, log: MissionLog, start_utime: int, scenario: Scenario) -> float | None:
+    """Mission time (from `start_utime`), during the fault, at which the stack first had grounds
+    to stop the robot, or None: an e-stop; the newest input of a kind getting older than its
+    receiver's limit (control's for plans and hybrid states, its health window for the robot
+    state, the robot's watchdog for `interface`); a hybrid state that is invalid; a plan that
+    says stop for a reason other than the goal reached."""
+    control = scenario.section("control", ControlConfig)
+    limits = {  # channel: (the age counts from the message's utime, not its arrival; limit [s])
+        "local_plan": (True, control.max_plan_age_s),
+        "hybrid_state": (True, control.max_state_age_s),
+        "state_estimator": (False, ChannelHealth(SERVICES["state_estimator"]).alive_window_s),
+        "interface": (False, scenario.section("sim", SimConfig).robot.command_timeout),
+        "estop": (False, math.inf),
+    }
+    says_stop = {
+        "estop": lambda m: m.engage,
+        "hybrid_state": lambda m: not m.valid,
+        "local_plan": lambda m: m.status not in (local_plan_lcmt.OK, local_plan_lcmt.GOAL_REACHED),
+    }
+    found: list[float] = []
+    for channel, (by_stamp, limit) in limits.items():
+        arrivals = [(u - start_utime) * 1e-6 for u in log.log_utimes.get(channel, [])]
+        msgs = log.messages.get(channel, [])
+        stamps = [(m.utime - start_utime) * 1e-6 for m in msgs] if by_stamp else arrivals
+        ends = [*arrivals[1:], math.inf][: len(arrivals)]  # the newest until the next arrives
+        for arrival, stamp, end, msg in zip(arrivals, stamps, ends, msgs, strict=True):
+            if end < fault.at_s:
+                continue
+            if channel in says_stop and arrival >= fault.at_s and says_stop[channel](msg):
+                found.append(arrival)
+                break
+            stale = max(stamp + limit, arrival, fault.at_s)
+            if stale < end:
+                found.append(stale)
+                break
+    first = min(found, default=math.inf)
+    return first if first < fault.at_s + fault.duration_s else None
 
 
 def log_integrity(path: Path) -> dict:

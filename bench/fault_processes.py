@@ -11,6 +11,7 @@ the wall clock in this runtime.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -24,7 +25,7 @@ from pathlib import Path
 import lcm
 import numpy as np
 
-from bench.fault_lockstep import STILL, Fault, log_integrity
+from bench.fault_lockstep import STILL, Fault, log_integrity, stale_at, still_after
 from control.gamepad import from_gamepad
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
@@ -233,6 +234,15 @@ def _judge(fault: Fault, ear: Listener, fault_s, scenario: Scenario, run_dir) ->
             collisions=m.get("robot_collisions", 0) + m.get("person_collisions", 0),
         )
     row.update(log_integrity(run_dir / "run.lcmlog"))
+    if fault_s is not None and (run_dir / "run.lcmlog").exists():
+        # on the bus's clock from the fault: the fault at 0, watched as long as the table does
+        log = MissionLog.load(run_dir / "run.lcmlog")
+        watched = dataclasses.replace(fault, at_s=0.0, duration_s=max(fault.duration_s, 1.0))
+        stale = stale_at(watched, log, round(fault_s * 1e6), scenario)
+        if stale is not None:
+            truth = arr.copy()
+            truth[:, 0] -= fault_s
+            row.update(stale_s=stale, still_after_stale_s=still_after(truth, stale))
     if fault.kind == "kill" and fault_s is not None and latency is not None:
         row["stop_stages_s"] = stop_stages(run_dir, fault_s, after, row.get("faults_detail", []))
     return row

@@ -1,9 +1,11 @@
 """`python -m bench.faults [--only NAME ...] [--lockstep-only | --processes-only]`: the fault
 table. Every fault of issue 12 is injected into a guided mission, one mission each (a fresh
 process each, like bench.mission), and judged from the ground truth: how long until the true
-robot speed is below 0.05 m/s, the person's least clearance after the fault, the outcome,
-whether every process ended, whether the log is complete and metrics.json written, and the
-status the user saw. Prints the markdown table and writes bench/out/faults.json.
+robot speed is below 0.05 m/s (from the fault, and in lockstep also from the moment the stack
+had grounds to stop: `stale_s` after the fault, see bench.fault_lockstep.stale_at), the
+person's least clearance after the fault, the outcome, whether every process ended, whether
+the log is complete and metrics.json written, and the status the user saw. Prints the
+markdown table and writes bench/out/faults.json.
 
 Faults on messages, sensors and goals run in the lockstep runtime (bench.fault_lockstep:
 deterministic); kills, hangs, a second stack and Ctrl-C need real processes
@@ -70,8 +72,9 @@ FAULTS: tuple[Fault, ...] = (
 )
 FAULTS_BY_NAME = {f.name: f for f in FAULTS}
 
-COLUMNS = ("fault", "stop_latency_s", "min_person_clearance_after_m", "outcome",
-           "processes_ended", "log_complete", "metrics_written", "status")  # fmt: skip
+COLUMNS = ("fault", "stop_latency_s", "stale_s", "still_after_stale_s",
+           "min_person_clearance_after_m", "outcome", "processes_ended", "log_complete",
+           "metrics_written", "status")  # fmt: skip
 
 
 def is_process_fault(fault: Fault) -> bool:

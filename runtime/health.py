@@ -41,11 +41,17 @@ class ChannelHealth:
             return float("inf")
         return (now_utime - self.last_receive_utime) * 1e-6
 
+    @property
+    def alive_window_s(self) -> float:
+        """A channel heard within this long is alive (inf for a channel with no rate) [s]."""
+        if self.service.rate_hz <= 0.0:
+            return float("inf")
+        return max(ALIVE_PERIODS / self.service.rate_hz, MIN_ALIVE_WINDOW_S)
+
     def alive(self, now_utime: int) -> bool:
         if self.service.rate_hz <= 0.0:
             return self.last_receive_utime is not None
-        window = max(ALIVE_PERIODS / self.service.rate_hz, MIN_ALIVE_WINDOW_S)
-        return self.age_s(now_utime) <= window
+        return self.age_s(now_utime) <= self.alive_window_s
 
     def measured_rate_hz(self) -> float:
         if len(self._times) < 2:
