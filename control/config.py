@@ -2,8 +2,17 @@
 
 Ages are compared against the `utime` the data refers to, on the runtime's clock. The paper
 gives no figures for the command loop; the defaults are chosen for guiding a person at
-0.3-1.0 m/s: a plan is refreshed at 10 Hz and the hybrid state at 50 Hz, so the age limits
-are about five of their periods plus the planner's solve time.
+0.3-1.0 m/s. The age limits sit just past the data's normal worst age, so that a silent
+producer stops the robot early while a healthy one never does (issue 12):
+
+* a hybrid state (50 Hz) is stale after five of its periods, 0.1 s: the alive rule of
+  runtime.health. Measured in five `make run-robot` missions (`paper_doorway`, load 2-6): at
+  most 0.037 s old at a control tick (p99 0.026 s);
+* a plan is stamped with the hybrid state it started from and replaced at 10 Hz, so it is
+  normally up to one state period + one planning period + the MPC's 80 ms deadline old
+  (0.2 s); it is stale after one more planning period (one plan lost or late), 0.3 s.
+  Measured: at most 0.23 s while walking; only the first plans of a mission, behind the
+  first global search, arrive older (0.3-0.5 s), when the robot is still standing.
 """
 
 from __future__ import annotations
@@ -16,8 +25,8 @@ class ControlConfig:
     rate_hz: float = 100.0  # command rate to the robot [Hz]
     max_accel: float = 1.0  # planar acceleration limit, |d(vx, vy)/dt| [m/s^2]
     max_yaw_accel: float = 2.0  # yaw acceleration limit [rad/s^2]
-    max_plan_age_s: float = 0.5  # a plan whose start state is older is stale -> stop [s]
-    max_state_age_s: float = 0.25  # a hybrid state older than this is stale -> stop [s]
+    max_plan_age_s: float = 0.3  # a plan whose start state is older is stale -> zero [s]
+    max_state_age_s: float = 0.1  # a hybrid state older than this is stale -> zero [s]
     max_future_s: float = 0.05  # clock skew tolerated for data stamped ahead of now [s]
     max_horizon_s: float = 10.0  # a plan reaching further than this is rejected [s]
     limit_margin: float = 0.02  # relative slack on the model's input limits before rejecting [-]

@@ -17,12 +17,16 @@ from domain.scenario import Scenario
 from evaluation.mission import Outcome
 from evaluation.mission_log import MissionLog
 from perception.config import PerceptionConfig
+from planning.config import PlanningConfig
+from runtime.health import ALIVE_PERIODS, MIN_ALIVE_WINDOW_S
 from sim.config import RobotConfig, SimConfig
 
 pytestmark = pytest.mark.slow
 
 STOP_S = 0.1  # from the moment the data are stale (or the e-stop) to a still robot [s]
 MOVING = 0.2  # the robot must be walking when the fault hits, or the test proves nothing
+STATE_PERIOD_S = 1.0 / PerceptionConfig().rates.hybrid_state
+TIME_EPS = 1e-9  # rounding of differences of mission times [s]
 
 
 AT_S = 5.0  # every lockstep fault of the catalogue starts at this mission time [s]
@@ -76,7 +80,14 @@ def test_a_forked_mission_is_the_mission_run_alone(prefix, tmp_path):
 
 def _assert_stopped_within(row: dict, limit_s: float) -> None:
     assert row["speed_at_fault_mps"] > MOVING, row
-    assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= limit_s, row
+    assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= limit_s + TIME_EPS, row
+
+
+def _assert_still_within_100_ms_of_stale(row: dict) -> None:
+    """The issue's target, on the true speed: still (below 0.05 m/s, at a 50 Hz ground-truth
+    sample) within STOP_S of the moment the stack had grounds to stop (`stale_at`)."""
+    assert row["stale_s"] is not None and row["still_after_stale_s"] is not None, row
+    assert row["still_after_stale_s"] <= STOP_S + TIME_EPS, row
 
 
 def _said(row: dict, *words: str) -> bool:
@@ -85,27 +96,45 @@ def _said(row: dict, *words: str) -> bool:
 
 
 def test_a_silent_planner_stops_the_robot_within_100_ms_of_its_plan_going_stale(tmp_path, prefix):
+    """A plan is stale two planning periods, the MPC's deadline and a state period after its
+    stamp (control.config), so at most that long after the fault."""
     row = _run("plan_silent_3s", tmp_path, prefix)
-    _assert_stopped_within(row, ControlConfig().max_plan_age_s + STOP_S)
+    _assert_still_within_100_ms_of_stale(row)
+    planning = PlanningConfig()
+    limit = 2.0 / planning.local_rate_hz + planning.local.deadline_s + STATE_PERIOD_S
+    assert ControlConfig().max_plan_age_s <= limit + TIME_EPS
+    _assert_stopped_within(row, limit + STOP_S)
     assert _said(row, "control degraded", "plan", "age"), row["status_seen"]
 
 
 def test_a_silent_perception_stops_the_robot_within_100_ms_of_its_state_going_stale(
     tmp_path, prefix
 ):
+    """Stale after five hybrid-state periods (runtime.health's alive rule), still 0.1 s later."""
     row = _run("state_silent_3s", tmp_path, prefix)
-    _assert_stopped_within(row, ControlConfig().max_state_age_s + STOP_S)
+    _assert_still_within_100_ms_of_stale(row)
+    _assert_stopped_within(row, ALIVE_PERIODS * STATE_PERIOD_S + STOP_S)
     assert _said(row, "degraded", "hybrid state"), row["status_seen"]
+
+
+def test_a_silent_robot_state_estimate_stops_the_robot_within_100_ms_of_going_stale(
+    tmp_path, prefix
+):
+    row = _run("robot_state_silent_3s", tmp_path, prefix)
+    _assert_still_within_100_ms_of_stale(row)
+    _assert_stopped_within(row, MIN_ALIVE_WINDOW_S + STOP_S)
 
 
 def test_a_silent_interface_lets_the_robot_side_decay_to_a_stop(tmp_path, prefix):
     row = _run("interface_silent_1s", tmp_path, prefix)
+    _assert_still_within_100_ms_of_stale(row)
     _assert_stopped_within(row, RobotConfig().command_timeout + STOP_S)
     assert _said(row, "sim degraded", "interface silent"), row["status_seen"]
 
 
 def test_an_estop_stops_the_robot_within_100_ms(tmp_path, prefix):
     row = _run("estop_3s", tmp_path, prefix)
+    assert row["stale_s"] == 0.0, row
     _assert_stopped_within(row, STOP_S)
     assert _said(row, "control degraded", "e-stop latched"), row["status_seen"]
 
@@ -146,6 +175,7 @@ def test_a_frozen_lidar_is_named_and_the_robot_stops_once_its_pose_ages_out(tmp_
     repeat and matches none of them, so the fix ages out and control stops the robot."""
     row = _run("lidar_frozen_3s", tmp_path, prefix)
     assert row["tampered"] > 0
+    _assert_still_within_100_ms_of_stale(row)
     scan_period = 1.0 / SimConfig().rates.lidar  # the last genuine fix is at most this old
     state_period = 1.0 / PerceptionConfig().rates.hybrid_state  # then the next state is invalid
     limit = scan_period + PerceptionConfig().hybrid.pose_max_age + state_period + STOP_S

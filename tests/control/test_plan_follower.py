@@ -47,8 +47,9 @@ def test_no_input_once_the_horizon_has_passed():
 
 def test_node_sends_the_plans_input_at_every_tick():
     """Through the node and the runtime: `plan_vx` equals the hold value at each 100 Hz tick,
-    and with generous acceleration limits the command equals it too."""
-    rig = Rig(ControlConfig(max_accel=100.0, max_yaw_accel=100.0))
+    and with generous acceleration limits the command equals it too. One plan is followed for
+    0.39 s, longer than a plan stays fresh by default (0.3 s): its age limit is raised here."""
+    rig = Rig(ControlConfig(max_accel=100.0, max_yaw_accel=100.0, max_plan_age_s=0.5))
     rig.run(0.295)  # past control's start hold (ControlConfig.start_hold_s)
     now = rig.rt.now_utime()
     t = [0.1 * k for k in range(5)]

@@ -7,14 +7,24 @@ import struct
 from itertools import pairwise
 
 from control.config import ControlConfig
-from control.safety import Override
+from control.plan_follower import Plan
+from control.safety import Override, assess
+from domain.model import ModelParams
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.gamepad_lcmt import gamepad_lcmt
+from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
+from perception.config import PerceptionConfig
+from planning.config import PlanningConfig
 from runtime.node import NodeState
 from tests.control.peers import Rig, make_plan
 
 CRUISE = (0.8, 0.0, 0.0)
 STEP = 1.0 * 0.01 + 1e-6  # the default planar limit over one 100 Hz tick [m/s]
+# Following ticks left once a peer goes silent (control.config): a hybrid state is stale after
+# five of its 50 Hz periods (0.1 s), a plan 0.3 s after its stamp (two 10 Hz planning periods,
+# the MPC's 80 ms deadline and a state period); the last one was heard up to a period before.
+STATE_STALE_TICKS = 11
+PLAN_STALE_TICKS = (29, 32)
 
 
 def _cruising_rig(cfg: ControlConfig | None = None) -> Rig:
@@ -79,7 +89,7 @@ def test_a_stale_hybrid_state_gives_a_zero_at_once():
     rig.peers.state_on = False  # perception goes silent; plans keep coming
     commands = rig.run(1.5)
     stopping = [c for c in commands if c.override_code != 0]
-    assert len(commands) - len(stopping) <= 26  # stale after 0.25 s
+    assert len(commands) - len(stopping) <= STATE_STALE_TICKS
     _assert_zero_at_once(stopping, Override.STATE_STALE)
     assert _is_zero(rig.gamepads[-1]) and "hybrid state age" in rig.last.reason
     assert rig.control.state() == NodeState.DEGRADED
@@ -98,10 +108,10 @@ def test_invalid_state_dead_robot_estimate_and_stale_plan_each_give_a_zero():
         stopping = [c for c in rig.run(1.5) if c.override_code != 0]
         _assert_zero_at_once(stopping, override)
     rig = _cruising_rig()
-    rig.peers.plan_u = None  # the planner goes silent: the last plan ages past 0.5 s
+    rig.peers.plan_u = None  # the planner goes silent: the last plan ages past 0.3 s
     commands = rig.run(1.6)
     stopping = [c for c in commands if c.override_code != 0]
-    assert 49 <= len(commands) - len(stopping) <= 52
+    assert PLAN_STALE_TICKS[0] <= len(commands) - len(stopping) <= PLAN_STALE_TICKS[1]
     _assert_zero_at_once(stopping, Override.PLAN_STALE)
 
 
@@ -222,3 +232,26 @@ def test_status_reports_tick_period_and_plan_latency():
     assert detail["plan_to_command"]["n"] >= 29 and detail["plan_to_command"]["max_ms"] == 0.0
     assert detail["override"] == "none" and detail["channels"]["hybrid_state"]["alive"]
     assert rig.statuses[-1].loop_rate == 100.0
+
+
+def test_the_age_limits_sit_just_past_a_healthy_stacks_worst_age():
+    """A plan as old as a healthy planner's get (a state period, a planning period and the MPC's
+    deadline) and a state four periods old are followed; a plan one planning period older, or
+    a state past five periods (runtime.health's alive rule), stops the robot."""
+    cfg, params = ControlConfig(), ModelParams()
+    planning, perception = PlanningConfig(), PerceptionConfig()
+    state_period = 1.0 / perception.rates.hybrid_state
+    normal_plan_age = state_period + 1.0 / planning.local_rate_hz + planning.local.deadline_s
+    now = 10_000_000
+
+    def verdict(plan_age_s: float, state_age_s: float) -> Override:
+        plan = Plan.from_msg(make_plan(now - round(plan_age_s * 1e6), [0.0, 3.0], [0.5] * 2), now)
+        state = hybrid_state_lcmt()
+        state.utime, state.l, state.valid = now - round(state_age_s * 1e6), 1.2, True
+        return assess(now, plan=plan, rejection=None, state=state, robot_alive=True,
+                      estop_latched=False, params=params, cfg=cfg).override  # fmt: skip
+
+    assert verdict(normal_plan_age, 4 * state_period) == Override.NONE
+    missed_plan = normal_plan_age + 1.0 / planning.local_rate_hz + 0.005
+    assert verdict(missed_plan, 0.0) == Override.PLAN_STALE
+    assert verdict(0.0, 5 * state_period + 0.005) == Override.STATE_STALE
