@@ -381,7 +381,7 @@ class MpcBase:
         control: ControlConfig | None = None,
     ) -> None:
         self.params = params
-        self.cfg = cfg
+        self.cfg = self._own_config(cfg)
         self.safe = safe
         self.control = control or ControlConfig()  # its limiter bounds the input rates
         self._selector: ObstacleSelector | None = None
@@ -391,6 +391,11 @@ class MpcBase:
         self._ref_index = 0
         self._switch_done = -1  # the last mode switch of the reference the robot reached
         self.nlp = self._build_nlp()
+
+    @staticmethod
+    def _own_config(cfg: LocalMpcConfig) -> LocalMpcConfig:
+        """The configuration this formulation solves with (all of cfg by default)."""
+        return cfg
 
     # --- interface -----------------------------------------------------------------------
     def reset(self) -> None:

@@ -23,9 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from control.config import ControlConfig
-from domain.model import ModelParams
-from planning.config import LocalMpcConfig, SafePlanConfig
+from planning.config import LocalMpcConfig
 from planning.local_mpc import MpcBase, Nlp, build_nlp
 from planning.safe_plan import LocalPlanResult
 
@@ -78,16 +76,10 @@ class PaperLocalPlanner(MpcBase):
 
     name = "bonmin-minlp"
 
-    def __init__(
-        self,
-        params: ModelParams,
-        cfg: LocalMpcConfig,
-        safe: SafePlanConfig,
-        control: ControlConfig | None = None,
-    ) -> None:
-        # The paper's clearance: the margin d alone, the same at every knot.
-        paper = replace(cfg, obstacles=replace(cfg.obstacles, person_growth=0.0))
-        super().__init__(params, paper, safe, control)
+    @staticmethod
+    def _own_config(cfg: LocalMpcConfig) -> LocalMpcConfig:
+        """The paper's clearance: the margin d alone, the same at every knot."""
+        return replace(cfg, obstacles=replace(cfg.obstacles, person_growth=0.0))
 
     @property
     def deadline_s(self) -> float:
