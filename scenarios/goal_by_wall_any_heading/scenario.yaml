@@ -1,6 +1,5 @@
 # Tests: a goal 0.5 m from the end wall with no heading given (`goal.theta` omitted = any
-# heading). Note: until goal.theta becomes optional in domain/scenario.py (issue 10) an omitted
-# theta reads as 0.0, which puts the robot 0.7 m past the end wall's face: infeasible as written.
+# heading); a heading of 0 would put the robot, l0 ahead of the person, 0.7 m past the wall.
 name: goal_by_wall_any_heading
 map: map.yaml
 start: {x: 2.5, y: 3.0, theta: 0.0}
