@@ -168,6 +168,36 @@ class GlobalPath:
         )
 
 
+def along_leash(q: np.ndarray, d: float) -> np.ndarray:
+    """q with the robot moved d toward the standing person on the leash's line (away if d < 0)."""
+    psi = float(q[2] - q[3])
+    out = q.copy()
+    out[0], out[1], out[4] = q[0] - d * math.cos(psi), q[1] - d * math.sin(psi), q[4] - d
+    return out
+
+
+def with_slack_prefix(
+    q: np.ndarray, q_from: np.ndarray, path: GlobalPath, cfg: GlobalPlannerConfig, why: str
+) -> GlobalPath:
+    """`path` (from q_from) preceded by the robot's straight slack walk from q to q_from."""
+    d = math.dist(q[:2], q_from[:2])
+    n = max(1, math.ceil(d / cfg.waypoint_spacing - 1e-9))
+    walk = q + np.linspace(0.0, 1.0, n + 1)[:-1, None] * (q_from - q)
+    waypoints = np.vstack([walk, path.waypoints])
+    modes = np.concatenate([np.full(n, SLACK), path.modes]).astype(np.int8)
+    times = path_times(waypoints, modes, cfg)
+    return replace(
+        path,
+        waypoints=waypoints,
+        modes=modes,
+        length=path.length + d,
+        times=times,
+        time_estimate_s=float(times[-1]),
+        cost=float(times[-1]),
+        note="; ".join(n for n in (why, path.note) if n),
+    )
+
+
 def backed_off(
     grid: OccupancyGrid,
     q: np.ndarray,
@@ -181,37 +211,19 @@ def backed_off(
     """Out of a pinch: the robot walks straight toward the standing person (slack; the
     person and the leash's line stay where they are) by the first of `cfg.back_off_m` that is
     clear and leaves a route, and that route follows. None when no back-off helps."""
-    psi = float(q[2] - q[3])
-    ex, ey = math.cos(psi), math.sin(psi)
     for d in cfg.back_off_m:
         if q[4] - d < params.min_leash:
             continue
-        qb = q.copy()
-        qb[0], qb[1], qb[4] = q[0] - d * ex, q[1] - d * ey, q[4] - d
+        qb = along_leash(q, d)
         if fp.segment_slack(q[0], q[1], qb[0], qb[1], fp.robot_threshold) < 0.0:
             continue
         path = plan_global(grid, qb, goal, params, cfg, back_off=False, **kw)
-        if not path.ok:
-            continue
-        n = math.ceil(d / cfg.waypoint_spacing - 1e-9)
-        back = q + np.linspace(0.0, 1.0, n + 1)[:-1, None] * (qb - q)
-        waypoints = np.vstack([back, path.waypoints])
-        modes = np.concatenate([np.full(n, SLACK), path.modes]).astype(np.int8)
-        times = path_times(waypoints, modes, cfg)
-        why = (
-            f"backed {d:.2f} m toward the person out of a pinch (the lattice from the pair's "
-            f"state: exhausted after {pinched.expansions} states)"
-        )
-        return replace(
-            path,
-            waypoints=waypoints,
-            modes=modes,
-            length=path.length + d,
-            times=times,
-            time_estimate_s=float(times[-1]),
-            cost=float(times[-1]),
-            note="; ".join(n for n in (why, path.note) if n),
-        )
+        if path.ok:
+            why = (
+                f"backed {d:.2f} m toward the person out of a pinch (the lattice from the "
+                f"pair's state: exhausted after {pinched.expansions} states)"
+            )
+            return with_slack_prefix(q, qb, path, cfg, why)
     return None
 
 
@@ -403,7 +415,18 @@ def plan_global(
     if q_start[4] > params.leash_length + 1e-6 or q_start[4] < params.min_leash - 1e-6:
         return failed(STATUS_START_INVALID, f"start leash length {q_start[4]:.2f} m", name, t0)
     if cfg.taut_only and q_start[4] < params.leash_length - 1e-6:
-        return failed(STATUS_START_INVALID, "taut-only planning from a slack start", name, t0)
+        # A rigid guide first takes up the slack: the robot walks away from the standing
+        # person to l0 (refused outright, the taut-only baseline never left its start).
+        gap = params.leash_length - float(q_start[4])
+        q_taut = along_leash(q_start, -gap)
+        if fp.segment_slack(*q_start[:2], *q_taut[:2], fp.robot_threshold) < 0.0:
+            why = f"taut-only planning from a slack start: no room to take up {gap:.2f} m"
+            return failed(STATUS_START_INVALID, why, name, t0)
+        kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
+        path = plan_global(grid, q_taut, goal, params, cfg, back_off=back_off, **kw)
+        if not path.ok:
+            return path
+        return with_slack_prefix(q_start, q_taut, path, cfg, f"took up {gap:.2f} m of slack")
     x_min, x_max, y_min, y_max = grid.extent
     if not (math.isfinite(goal.x) and math.isfinite(goal.y) and goal.tolerance > 0.0) or not (
         x_min <= goal.x < x_max and y_min <= goal.y < y_max

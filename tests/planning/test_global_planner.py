@@ -507,3 +507,18 @@ def test_a_trailing_person_keeps_its_margin_at_a_taut_corner(width):
 
     assert trailing_clearance(math.inf) < need
     assert trailing_clearance(450.0) >= need
+
+
+def test_a_rigid_guide_takes_up_a_slack_start_first():
+    # The taut-only baseline refused every slack start, and a mission's first state is slack
+    # (a leash at exactly l0 pulls with no force): it never left its start on the suite.
+    scenario, grid = load("open_room")
+    q = scenario.initial_q()
+    q = np.array([q[0] - 0.1, q[1], q[2], q[3], q[4] - 0.1])  # 0.1 m of slack, person as before
+    rigid = dataclasses.replace(CONFIG, taut_only=True)
+    goal = person_goal(scenario)
+    path = plan_global(grid, q, goal, MODEL, rigid)
+    check_path(grid, path, q, goal, rigid)
+    assert path.note.startswith("took up 0.10 m of slack")
+    assert path.modes[0] == SLACK and np.all(path.modes[1:] == TAUT)
+    assert path.waypoints[1, 4] == pytest.approx(MODEL.leash_length)
