@@ -474,7 +474,8 @@ def plan_global(
         start = (px, py, psi, float(q_start[4]))
         result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
-        if result.exhausted and result.expansions <= cfg.pinch_states and back_off:
+        pinch = result.exhausted and result.expansions <= cfg.pinch_states
+        if pinch and back_off and not cfg.taut_only:  # a rigid guide never lets the leash go
             kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
             if (out := backed_off(grid, q_start, goal, params, cfg, fp, result, **kw)) is not None:
                 return replace(out, plan_time_ms=(time.perf_counter() - t0) * 1e3)
