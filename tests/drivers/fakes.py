@@ -220,6 +220,7 @@ class FakeGimbalLeash(PtyDevice):
         self.corrupt_every = 0  # every n-th sentence gets a wrong checksum
         self.garbage = b""  # written once between two sentences
         self.boot_s = 0.2  # the board reboots when the port opens
+        self.faults: list[tuple[int, str]] = []  # `$E` lines the board's loop sends next
 
     def on_plug(self) -> None:
         self._rx = bytearray()
@@ -269,6 +270,8 @@ class FakeGimbalLeash(PtyDevice):
         self.tilt += max(-step, min(step, self.target[1] - self.tilt))
         if self.silent:
             return
+        while self.faults:  # from the board's own loop: a line is never split by another
+            self._send("E", *self.faults.pop(0))
         if now >= self._next_a:
             self._next_a += 0.02
             self._send("A", ms, round(self.pan * 1000), round(self.tilt * 1000))

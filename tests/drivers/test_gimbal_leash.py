@@ -90,11 +90,14 @@ def test_driver_follows_commands_and_reports_newtons_through_faults_and_replug(
         assert state == 1 and detail["version"] == glp.PROTOCOL_VERSION
         assert detail["bad_lines"] >= 3 and detail["bad_bytes"] == 3
 
-        # One error line between the fake's 80 Hz readings: the driver publishes an invalid
+        # One error line between the board's 80 Hz readings: the driver publishes an invalid
         # tension at once and a valid one at the next reading, so the invalid one is looked for
-        # among all those since (checking only the newest raced with that next reading: CI).
+        # among all those since. The line comes from the board's loop (written from the test's
+        # thread it could interleave with a reading's bytes), uncorrupted (line noise was
+        # tested above; a corrupted error line is rightly dropped): both made this flaky.
+        fake.corrupt_every = 0
         since = len(tension)
-        fake._send("E", glp.ERROR_LOAD_CELL, "HX711 not ready")
+        fake.faults.append((glp.ERROR_LOAD_CELL, "HX711 not ready"))
         assert bus.pump(3, lambda: any(not m.valid for m in tension[since:]))
         fake.force_n = 10.0
         assert bus.pump(3, lambda: tension[-1].valid and abs(tension[-1].tension - 10) < 0.02)
