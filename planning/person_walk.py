@@ -1,4 +1,4 @@
-"""The guided person's walk offset, estimated online from the hybrid states (architecture §4).
+"""The guided person's walk offset, estimated online from the hybrid states (architecture §3).
 
 The paper's model has a pulled person walk along the leash. Real people do not: one keeps a
 little beside the guide's track, another leans away from a wall. A constant angle delta between
@@ -20,6 +20,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from domain.config import require_positive
 from domain.model import TAUT, Q, leash_unit, person_position
 from domain.se2 import wrap_angle
 
@@ -34,9 +35,7 @@ class WalkOffsetConfig:
     max_offset: float = 0.5  # bound on the estimate [rad]
 
     def __post_init__(self) -> None:
-        for name in ("window_s", "min_walk_m", "max_turn_rate", "tau_s", "max_offset"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        require_positive(self, "window_s", "min_walk_m", "max_turn_rate", "tau_s", "max_offset")
         if self.max_offset >= 1.0:
             raise ValueError(f"max_offset must be below 1 rad, got {self.max_offset}")
 
