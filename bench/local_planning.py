@@ -197,6 +197,9 @@ def main(argv: Sequence[str] | None) -> int:
         "fast, free final time": replace(cfg.local, free_final_time=True),
     }
     variants["fast, interpreted NLP (no build-time library)"] = replace(cfg.local, compiled=False)
+    variants["fast, warm solves stop at two acceptable iterates (before 12-18)"] = replace(
+        cfg.local, warm_acceptable_iterations=2
+    )
     gauss_newton = replace(cfg.local, hessian="gauss-newton")
     variants["fast, Gauss-Newton Hessian in warm starts"] = gauss_newton
     for name, local in variants.items():

@@ -36,7 +36,8 @@ class StackProcess:
     #: sim is the robot and the world: a restart would be a different world.
     restartable: bool = True
     #: SCHED_FIFO priority where the OS allows it (0 = normal scheduling). Control's 100 Hz
-    #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it.
+    #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it; planning,
+    #: below control, so that the sim's and perception's work does not stretch its solves.
     realtime_priority: int = 0
 
 
@@ -48,7 +49,7 @@ STACK: tuple[StackProcess, ...] = (
     StackProcess("perception", NODE, "apps.perception", "perception.node:PerceptionNode",
                  "perception.config:PerceptionConfig"),
     StackProcess("planning", NODE, "apps.planning", "planning.node:PlanningNode",
-                 "planning.config:PlanningConfig"),
+                 "planning.config:PlanningConfig", realtime_priority=10),
     StackProcess("control", NODE, "apps.control", "control.node:ControlNode",
                  "control.config:ControlConfig", realtime_priority=20),
     StackProcess("launcher", LAUNCHER, "apps.launch"),

@@ -121,6 +121,11 @@ class GimbalPointingConfig:
     sweep_period: float = 4.0  # [s]
     pan_min: float = -3.6  # the gimbal's travel [rad]
     pan_max: float = 3.6  # [rad]
+    # A target this far past the travel's end is still in view from it (half of the camera's
+    # 79.5 degree field is 0.69 rad): the pan holds at the end. Farther, it unwinds through
+    # the front to the target's equivalent within the travel: held at the end, a robot that
+    # circled its standing person lost them for good (long_corridor, 120 s) [rad]
+    hold_past_limit: float = 0.4
     tilt_min: float = -0.5  # [rad]
     tilt_max: float = 0.8  # [rad]
 

@@ -77,6 +77,13 @@ class LocalMpcConfig:
     # NLP; without it, or False, CasADi interprets the same NLP (several times slower)
     compiled: bool = True
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
+    # A warm solve stops at the first iterate within IPOPT's acceptable tolerances (cold ones
+    # need two in a row), as a real-time iteration scheme would: the plan is replaced 0.1 s
+    # later from a start this close. Measured against 2 (12-18, lockstep): 1.3 iterations per
+    # warm solve instead of 3.4, per-mission solve p95 median 6.0 ms instead of 8.8 (the 200
+    # suite x profile missions); the same successes and collisions (180/200, 0; 36/40, 0;
+    # paper_doorway 20/20, 0), but missions 1.4-4.7 % longer [-]
+    warm_acceptable_iterations: int = 1
     # A schedule that failed at the previous solve is tried again with this many. Fewer (5)
     # cut a 30-iteration tail seen for 2 s at the side door, but on paper_doorway seed 0 the
     # pair then passed the side door without its slack phase (success, 53.0 s): off until
@@ -108,6 +115,8 @@ class LocalMpcConfig:
     def __post_init__(self) -> None:
         if self.knots < 2:
             raise ValueError("knots must be at least 2")
+        if self.warm_acceptable_iterations < 1:
+            raise ValueError("warm_acceptable_iterations must be at least 1")
         if self.hessian not in ("gauss-newton", "exact"):
             raise ValueError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if not 0 < self.min_horizon_s <= self.horizon_s <= self.max_horizon_s:

@@ -782,13 +782,17 @@ def fast_solver_options(
     """IPOPT options measured fastest on bench/local_planning: loose tolerances suffice (a plan
     is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
     caps always (`retry`: the smaller one of a schedule that failed last time); a wall-clock
-    limit only in real time."""
+    limit only in real time. A warm solve may stop at its first acceptable iterate
+    (`warm_acceptable_iterations`). MUMPS without its permuting scaling (a maximum-weight
+    matching computed at every factorisation): the same iterations and solutions to rounding
+    (cost within 5e-12 on 432 solves of paper_doorway), p50 4.4 -> 3.7 ms."""
     warm_cap = cfg.retry_max_iterations if retry else cfg.max_iterations
     opts: dict = {
         "ipopt.max_iter": warm_cap if warm else cfg.cold_max_iterations,
         "ipopt.tol": 1e-4,
         "ipopt.acceptable_tol": 1e-2,
-        "ipopt.acceptable_iter": 2,
+        "ipopt.acceptable_iter": cfg.warm_acceptable_iterations if warm else 2,
+        "ipopt.mumps_permuting_scaling": 0,
     }
     if realtime:
         opts["ipopt.max_wall_time"] = cfg.deadline_s if warm else cfg.cold_deadline_s

@@ -134,11 +134,15 @@ def test_gimbal_points_at_the_person_and_searches_behind_when_lost():
     pan, _ = aim_at((0.0, 0.0, math.pi / 2), (1.0, -1.0), mount, cfg, current_pan=-2.0)
     assert pan == pytest.approx(math.atan2(-1.0, -1.0 + 0.1))
     # Near the back the pan stays on the side the gimbal is on instead of unwinding.
-    limits = (cfg.pan_min, cfg.pan_max)
-    assert nearest_pan(-3.1, 3.0, limits) == pytest.approx(-3.1 + 2 * math.pi)
-    assert nearest_pan(3.1, -3.0, limits) == pytest.approx(3.1 - 2 * math.pi)
-    assert nearest_pan(-2.5, 3.5, limits) == pytest.approx(3.6)  # held at the travel's end
-    # Lost: sweep about straight behind, held at the gimbal's travel (3.6 rad), never unwound.
+    limits, hold = (cfg.pan_min, cfg.pan_max), cfg.hold_past_limit
+    assert nearest_pan(-3.1, 3.0, limits, hold) == pytest.approx(-3.1 + 2 * math.pi)
+    assert nearest_pan(3.1, -3.0, limits, hold) == pytest.approx(3.1 - 2 * math.pi)
+    assert nearest_pan(-2.5, 3.5, limits, hold) == pytest.approx(3.6)  # held at the travel's end
+    # Out of view from the travel's end (a robot that circled its person, long_corridor):
+    # unwound through the front to the equivalent within the travel, in both directions.
+    assert nearest_pan(-1.86, 3.6, limits, hold) == pytest.approx(-1.86)
+    assert nearest_pan(1.86, -3.6, limits, hold) == pytest.approx(1.86)
+    # Lost: sweep about straight behind, held at the gimbal's travel (3.6 rad) while in view.
     pans = [search_pattern(t, cfg, math.pi, sweep=True)[0] for t in np.linspace(0, 4, 41)]
     assert min(pans) == pytest.approx(math.pi - cfg.sweep_amplitude, abs=0.01)
     assert max(pans) == pytest.approx(3.6)
