@@ -28,7 +28,7 @@ from planning.astar_baseline import astar_baseline
 from planning.footprint import Footprint
 from planning.global_planner import GlobalPath, GlobalPlannerConfig, PersonGoal, plan_global
 from planning.person_reach import PersonReach
-from runtime.cli import parser, run_main
+from runtime.cli import ProgressLine, parser, run_main
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOM_SIZE = 20.0  # the p95 target holds for maps up to this size [m]
@@ -160,7 +160,9 @@ def main(argv: Sequence[str] | None) -> int:
         dataclasses.replace(base, planner="bitstar", time_limit=args.reference_s),
     ]
     rows, summary = [], {"lattice_room_times_ms": [], "lattice_cost_ratio": {}}
-    for q in queries:
+    progress = ProgressLine("bench.global_planning", "queries")
+    for i, q in enumerate(queries):
+        progress(i, len(queries), q.name)
         entries = []
         paths, row = timed(plan_global, q, [base] * args.repeats, False)
         entries.append(("lattice", paths, row))
@@ -185,6 +187,7 @@ def main(argv: Sequence[str] | None) -> int:
                 summary["lattice_cost_ratio"][q.name] = row["cost_ratio"]
                 if q.size <= ROOM_SIZE:
                     summary["lattice_room_times_ms"] += [p.plan_time_ms for p in paths]
+    progress(len(queries), len(queries))
     columns = [
         "query",
         "size_m",

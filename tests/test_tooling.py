@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 import subprocess
 import zipfile
@@ -17,6 +18,7 @@ from evaluation.mission_log import MissionLog
 from evaluation.run_folder import write_report
 from lcmtypes.guide_goal_lcmt import guide_goal_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
+from runtime.cli import ProgressLine
 from runtime.services import SERVICES
 from tests.conftest import ROOT
 
@@ -119,3 +121,13 @@ def test_receive_buffer_is_added_once():
     assert url.startswith("udpm://239.255.76.67:7667?ttl=0&recv_buf_size=")
     assert with_receive_buffer(url) == url
     assert with_receive_buffer("udpm://239.255.76.67:7667").endswith("7667?recv_buf_size=4194304")
+
+
+def test_progress_of_slow_work_shows_a_rate_per_minute_and_ends_its_line():
+    out = io.StringIO()
+    progress = ProgressLine("bench", "queries", stream=out)
+    progress.start -= 30.0  # one query done in 30 s
+    progress(1, 4, "paper_doorway")
+    assert "2.0 queries/min" in out.getvalue() and "paper_doorway" in out.getvalue()
+    progress(4, 4)
+    assert out.getvalue().endswith("\n") and "4/4 queries (100.0 %)" in out.getvalue()
