@@ -159,7 +159,14 @@ def main(argv: Sequence[str] | None) -> int:
         ),
         dataclasses.replace(base, planner="bitstar", time_limit=args.reference_s),
     ]
-    rows, summary = [], {"lattice_room_times_ms": [], "lattice_cost_ratio": {}}
+    rows, summary = (
+        [],
+        {
+            "lattice_room_times_ms": [],
+            "lattice_room_solved_ms": [],
+            "lattice_cost_ratio": {},
+        },
+    )
     progress = ProgressLine("bench.global_planning", "queries")
     for i, q in enumerate(queries):
         progress(i, len(queries), q.name)
@@ -187,6 +194,7 @@ def main(argv: Sequence[str] | None) -> int:
                 summary["lattice_cost_ratio"][q.name] = row["cost_ratio"]
                 if q.size <= ROOM_SIZE:
                     summary["lattice_room_times_ms"] += [p.plan_time_ms for p in paths]
+                    summary["lattice_room_solved_ms"] += [p.plan_time_ms for p in paths if p.ok]
     progress(len(queries), len(queries))
     columns = [
         "query",
@@ -202,7 +210,7 @@ def main(argv: Sequence[str] | None) -> int:
         "note",
     ]
     print_table("Global planning: lattice vs the paper's A* vs OMPL RRT-Connect", rows, columns)
-    room = summary["lattice_room_times_ms"]
+    room, solved = summary["lattice_room_times_ms"], summary["lattice_room_solved_ms"]
     finite = {n: r for n, r in summary["lattice_cost_ratio"].items() if math.isfinite(r)}
     ratios = list(finite.values())
     if room:
@@ -211,6 +219,14 @@ def main(argv: Sequence[str] | None) -> int:
         print(
             f"\nlattice on maps <= {ROOM_SIZE:.0f} m: p50 {summary['lattice_room_p50_ms']:.1f} ms,"
             f" p95 {summary['lattice_room_p95_ms']:.1f} ms (target p95 <= 100 ms, aim 50 ms)"
+        )
+    if solved:
+        # Searches that end without a path (exhausted, or at their budget) run longest: the
+        # figure above counts them, this one the searches that found a route.
+        summary["lattice_room_solved_p95_ms"] = float(np.percentile(solved, 95))
+        print(
+            f"  of the {len(solved)} of {len(room)} that found a route: p95 "
+            f"{summary['lattice_room_solved_p95_ms']:.1f} ms"
         )
     if ratios:
         worst = max(finite, key=lambda n: finite[n])  # among the queries the lattice solved
