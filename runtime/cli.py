@@ -50,11 +50,11 @@ class ProgressLine:
             return
         self.last = now
         rate = done / max(now - self.start, 1e-9)
-        left = (total - done) / max(rate, 1e-9) / 60
         speed = f"{rate:.0f} {self.unit}/s" if rate >= 1 else f"{60 * rate:.1f} {self.unit}/min"
+        left = f"~{(total - done) / rate / 60:.1f} min left" if done else "starting"
         self.stream.write(
             f"\r{self.label}: {done}/{total} {self.unit} ({100 * done / total:5.1f} %), "
-            f"{speed}, ~{left:.1f} min left{', ' + note if note else ''}\033[K"
+            f"{speed}, {left}{', ' + note if note else ''}\033[K"
         )
         if done >= total:
             self.stream.write("\n")

@@ -126,7 +126,10 @@ def test_receive_buffer_is_added_once():
 def test_progress_of_slow_work_shows_a_rate_per_minute_and_ends_its_line():
     out = io.StringIO()
     progress = ProgressLine("bench", "queries", stream=out)
+    progress(0, 4)
+    assert "starting" in out.getvalue()  # no time left guessed from nothing done
     progress.start -= 30.0  # one query done in 30 s
+    progress.last = 0.0
     progress(1, 4, "paper_doorway")
     assert "2.0 queries/min" in out.getvalue() and "paper_doorway" in out.getvalue()
     progress(4, 4)
