@@ -159,14 +159,12 @@ def main(argv: Sequence[str] | None) -> int:
         ),
         dataclasses.replace(base, planner="bitstar", time_limit=args.reference_s),
     ]
-    rows, summary = (
-        [],
-        {
-            "lattice_room_times_ms": [],
-            "lattice_room_solved_ms": [],
-            "lattice_cost_ratio": {},
-        },
-    )
+    rows: list[dict] = []
+    summary: dict = {
+        "lattice_room_times_ms": [],
+        "lattice_room_solved_ms": [],
+        "lattice_cost_ratio": {},
+    }
     progress = ProgressLine("bench.global_planning", "queries")
     for i, q in enumerate(queries):
         progress(i, len(queries), q.name)

@@ -29,12 +29,10 @@ def nearest_pan(
     ref = 0.0 if current is None else current
     candidates = [base + k * 2 * math.pi for k in (-1, 0, 1)]
     best = min(candidates, key=lambda p: abs(p - ref))
-    if limits[0] - hold <= best <= limits[1] + hold:
-        return min(max(best, limits[0]), limits[1])
-    inside = [p for p in candidates if limits[0] <= p <= limits[1]]
-    if not inside:  # a travel shorter than a turn: the nearer end
-        return min(max(best, limits[0]), limits[1])
-    return min(inside, key=lambda p: abs(p - ref))
+    inside = [p for p in candidates if limits[0] <= p <= limits[1]]  # none: a travel < a turn
+    if inside and not limits[0] - hold <= best <= limits[1] + hold:
+        return min(inside, key=lambda p: abs(p - ref))
+    return min(max(best, limits[0]), limits[1])
 
 
 def aim_at(

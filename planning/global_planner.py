@@ -403,6 +403,8 @@ def plan_global(
     name = cfg.planner + (" (taut only)" if cfg.taut_only else "")
     avoid = tuple((float(x), float(y), float(r)) for x, y, r in avoid)
     fp = Footprint(grid, params, cfg.margin, cfg.leash_clearance, avoid)
+    # What a plan from another start (slack taken up, backed off) is planned with too.
+    kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
     q_start = taut_start(np.asarray(q_start, dtype=float).reshape(-1), params)
     note = ""
     if problem := endpoint_problem(fp, q_start, "start"):
@@ -422,7 +424,6 @@ def plan_global(
         if fp.segment_slack(*q_start[:2], *q_taut[:2], fp.robot_threshold) < 0.0:
             why = f"taut-only planning from a slack start: no room to take up {gap:.2f} m"
             return failed(STATUS_START_INVALID, why, name, t0)
-        kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
         path = plan_global(grid, q_taut, goal, params, cfg, back_off=back_off, **kw)
         if not path.ok:
             return path
@@ -475,10 +476,14 @@ def plan_global(
         result = _ompl(motions, params, cfg, final, start, grid, t0, limit)
     if result.samples is None:
         pinch = result.exhausted and result.expansions <= cfg.pinch_states
-        if pinch and back_off and not cfg.taut_only:  # a rigid guide never lets the leash go
-            kw = {"avoid": avoid, "realtime": realtime, "leash_stiffness": leash_stiffness}
-            if (out := backed_off(grid, q_start, goal, params, cfg, fp, result, **kw)) is not None:
-                return replace(out, plan_time_ms=(time.perf_counter() - t0) * 1e3)
+        # A rigid guide never lets the leash go, so never backs off.
+        if (
+            pinch
+            and back_off
+            and not cfg.taut_only
+            and (out := backed_off(grid, q_start, goal, params, cfg, fp, result, **kw)) is not None
+        ):
+            return replace(out, plan_time_ms=(time.perf_counter() - t0) * 1e3)
         resumable = None if result.exhausted else search
         return failed(
             STATUS_UNREACHABLE, result.reason, name, t0, final.note, result.exhausted, resumable
