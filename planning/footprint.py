@@ -123,10 +123,37 @@ class Footprint:
     def leash_slack(self, px: float, py: float, rx: float, ry: float) -> float:
         return self.segment_slack(px, py, rx, ry, self.leash_threshold)
 
-    def pair_slack(self, px: float, py: float, rx: float, ry: float) -> float:
-        """min of the robot, person and leash slacks [m]; negative means in collision."""
-        dr, dp = self.distance(rx, ry), self.person_distance(px, py)
-        s = min(dr - self.robot_threshold, dp - self.person_threshold)
+    def ends_clear(self, px: float, py: float, rx: float, ry: float) -> bool:
+        """The person's and the robot's disks clear (not the leash between): a search's quick
+        test of a motion's end before the motion itself is traced."""
+        ox, oy, inv_res, width = self._ox, self._oy, self._inv_res, self._width
+        col, row = int((px - ox) * inv_res), int((py - oy) * inv_res)
+        if px < ox or py < oy or col >= width or row >= self._height:
+            return False
+        if self._person_field[row * width + col] < self.person_threshold:
+            return False
+        col, row = int((rx - ox) * inv_res), int((ry - oy) * inv_res)
+        if rx < ox or ry < oy or col >= width or row >= self._height:
+            return False
+        return self._field[row * width + col] >= self.robot_threshold
+
+    def pair_slack(self, px: float, py: float, rx: float, ry: float, inset: float = 0.0) -> float:
+        """min of the robot, person and leash slacks [m], the person's `inset` [m] tighter;
+        negative means in collision."""
+        # The two look-ups inlined (`_lookup`): every search edge's samples come here.
+        ox, oy, inv_res, width = self._ox, self._oy, self._inv_res, self._width
+        col, row = int((rx - ox) * inv_res), int((ry - oy) * inv_res)
+        if rx < ox or ry < oy or col >= width or row >= self._height:
+            return -self.robot_threshold
+        dr = self._field[row * width + col]
+        col, row = int((px - ox) * inv_res), int((py - oy) * inv_res)
+        if px < ox or py < oy or col >= width or row >= self._height:
+            return -self.person_threshold
+        dp = self._person_field[row * width + col]
+        s = dr - self.robot_threshold
+        sp = dp - self.person_threshold - inset
+        if sp < s:
+            s = sp
         if s < 0.0:
             return s
         # Every leash point is within half the leash of an end, so the field there is at least

@@ -152,17 +152,25 @@ class LatticeSearch:
     def taut_clear(self, px: float, py: float, psi: float, kappa: float, length: float) -> bool:
         """The taut primitive, sphere-traced: the pair's points move at most `sweep` times the
         person's path, so a sample's clearance bounds the step to the next."""
-        fp, m = self.fp, self.m
-        inset = m.arc_inset(kappa)
+        m, l0 = self.m, self.l0
+        pair_slack, inset = self.fp.pair_slack, m.arc_inset(kappa)
+        half_step, step, sweep = 0.5 * self.fp.step, self.fp.step, m.sweep
+        cos, sin = math.cos, math.sin
         s = 0.0
         while True:
-            x, y, h = arc_pose(px, py, psi, kappa, s)
-            slack = m.pose_slack(x, y, h, self.l0, inset)
+            # arc_pose and pose_slack inlined: the search's innermost loop.
+            if kappa == 0.0:
+                x, y, h = px + s * cos(psi), py + s * sin(psi), psi
+            else:
+                h = psi + kappa * s
+                x = px + (sin(h) - sin(psi)) / kappa
+                y = py - (cos(h) - cos(psi)) / kappa
+            slack = pair_slack(x, y, x + l0 * cos(h), y + l0 * sin(h), inset)
             if slack < 0.0:
                 return False
             if s >= length:
                 return True
-            s = min(s + max(slack + 0.5 * fp.step, fp.step) / m.sweep, length)
+            s = min(s + max(slack + half_step, step) / sweep, length)
 
     def in_goal_region(self, px: float, py: float) -> bool:
         gx, gy = self.final.person
@@ -207,7 +215,8 @@ class LatticeSearch:
                 g_parent = g - self.reposition_cost(0.0, self.reposition_turns[0] * self.dpsi)
                 self.expand_repositionings(heap, closed, g_parent, px, py, k, parent)
                 continue
-            if kind != _FINAL and kind != _SHOT and self.key(px, py, k) in closed:
+            key = self.key(px, py, k)
+            if kind != _FINAL and kind != _SHOT and key in closed:
                 continue
             checked = self.check(entry, states)
             if checked is None:
@@ -231,7 +240,7 @@ class LatticeSearch:
             index = 0 if parent < 0 else len(states)
             if parent >= 0:
                 states.append(entry)
-            closed.add(self.key(px, py, k))
+            closed.add(key)
             self.expansions += 1
             psi = self.psi(k)
             if self.in_goal_region(px, py):
@@ -284,18 +293,19 @@ class LatticeSearch:
     def push(self, heap: list, g: float, entry: tuple, h: float | None = None) -> None:
         if h is None:
             h = self.heuristic(entry[0], entry[1], self.psi(entry[2]))
-            if h == math.inf:
-                return
+        if h == math.inf:
+            return
         heapq.heappush(heap, (g + h, next(self.tie), g, entry))
 
     def heuristic(self, px: float, py: float, psi: float) -> float:
         """A lower bound on the time to goal (times heuristic_weight): the person's 2-D walk;
         near the goal, Smac-style, at least the obstacle-free Dubins path to the final heading,
         unless a slack repositioning (its switch penalties at least) turns the pair cheaper."""
+        far = self.far_heuristic(px, py)
+        if far is not None:
+            return far
         walk = self.reach.distance(px, py)
         gx, gy = self.final.person
-        if walk == math.inf or abs(gx - px) + abs(gy - py) > self.cfg.shot_range:
-            return walk * self.weight
         if self.final.psi is not None:
             dubins = self.m.dubins_length((px, py, psi, self.l0), (gx, gy, self.final.psi))
             switches = 1.0  # the last repositioning
@@ -309,16 +319,32 @@ class LatticeSearch:
         penalty = switches * self.cfg.switch_penalty_s * self.cfg.comfortable_speed
         return max(walk, min(dubins, walk + penalty)) * self.weight
 
+    def far_heuristic(self, px: float, py: float) -> float | None:
+        """The heuristic where it does not depend on the leash direction (beyond the shot
+        range, or no walk to the goal); None nearer."""
+        walk = self.reach.distance(px, py)
+        gx, gy = self.final.person
+        if walk == math.inf or abs(gx - px) + abs(gy - py) > self.cfg.shot_range:
+            return walk * self.weight
+        return None
+
     def expand(self, heap, closed, g, px, py, k, psi, index) -> None:
         cfg = self.cfg
-        fp = self.fp
-        for j, turn, dx, dy, rx, ry, cost in self.primitive_ends[k % self.n_bins]:
+        ends_clear, floor, c, n = self.fp.ends_clear, math.floor, cfg.cell_size, self.n_bins
+        far_heuristic, heappush, tie = self.far_heuristic, heapq.heappush, self.tie
+        for j, turn, dx, dy, rx, ry, cost in self.primitive_ends[k % n]:
             x, y = px + dx, py + dy
             # Ends in a wall are dropped at once; the edge itself is traced when taken.
-            if fp.person_slack(x, y) < 0.0 or fp.robot_slack(px + rx, py + ry) < 0.0:
+            if not ends_clear(x, y, px + rx, py + ry):
                 continue
-            if self.key(x, y, k + turn) not in closed:
-                self.push(heap, g + cost, (x, y, k + turn, index, _TAUT, j))
+            if (floor(x / c), floor(y / c), (k + turn) % n) not in closed:  # self.key inlined
+                # self.push inlined
+                h = far_heuristic(x, y)
+                if h is None:
+                    h = self.heuristic(x, y, self.psi(k + turn))
+                if h != math.inf:
+                    entry = (x, y, k + turn, index, _TAUT, j)
+                    heappush(heap, (g + cost + h, next(tie), g + cost, entry))
         if cfg.taut_only:
             return
         # The repositionings all keep the person (and so h) where it is: one entry, at the
@@ -332,12 +358,15 @@ class LatticeSearch:
 
     def expand_repositionings(self, heap, closed, g, px, py, k, index) -> None:
         r0 = self.robot_at(px, py, k)
+        cx, cy, _ = self.key(px, py, k)
+        h = self.far_heuristic(px, py)  # the person stands: the same for every direction
         for turn in self.reposition_turns:
-            if self.key(px, py, k + turn) in closed:
+            if (cx, cy, (k + turn) % self.n_bins) in closed:
                 continue
             r1 = self.robot_at(px, py, k + turn)
             cost = self.reposition_cost(self.psi(k), self.psi(k + turn))
-            self.push(heap, g + cost, (px, py, k + turn, index, _REPOSITION, (r0, r1, False)))
+            entry = (px, py, k + turn, index, _REPOSITION, (r0, r1, False))
+            self.push(heap, g + cost, entry, h=h)
 
     def check(self, entry: tuple, states: list) -> tuple[tuple, float] | None:
         """(the entry, the cost it has beyond what was pushed) when its edge is clear, None

@@ -98,10 +98,7 @@ class PairMotions:
         """min clearance slack of the pair's footprints [m], the person's `inset` [m] tighter
         (a taut turn: `turn_inset`)."""
         ell = min(ell, self.l0)
-        s = self.fp.pair_slack(px, py, px + ell * math.cos(psi), py + ell * math.sin(psi))
-        if inset > 0.0 and s >= 0.0:
-            s = min(s, self.fp.person_slack(px, py) - inset)
-        return s
+        return self.fp.pair_slack(px, py, px + ell * math.cos(psi), py + ell * math.sin(psi), inset)
 
     def arc_inset(self, kappa: float) -> float:
         """The person's inset on a taut arc of curvature kappa [1/m] (0 when straight) [m]."""
