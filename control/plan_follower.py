@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from domain.knots import knot_at
 from domain.model import U
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 
@@ -71,7 +72,7 @@ class Plan:
         if self.t.size < 2 or now_utime >= self.end_utime:
             return None
         s = (now_utime - self.utime) * 1e-6
-        k = int(np.searchsorted(self.t, s, side="right")) - 1
+        k = knot_at(self.t, s)
         k = min(max(k, 0), self.t.size - 2)  # the last knot only closes the last interval
         u = U(float(self.vx[k]), float(self.vy[k]), float(self.omega[k]))
         return PlanSample(u, int(self.mode[k]), k)

@@ -15,6 +15,7 @@ from domain.model import SLACK, ModelParams
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from evaluation.mission_log import MissionLog
+from runtime.input_bounds import guide_goal_check
 
 MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
 LEASH_SAMPLES = 12  # points checked along the leash for its clearance
@@ -60,13 +61,23 @@ def mission_map(log: MissionLog, fallback: OccupancyGrid | None = None) -> Occup
     return OccupancyGrid.from_lcm(msg) if msg is not None else fallback
 
 
+def accepted_goals(log: MissionLog) -> list:
+    """The log's `guide_goal` messages that planning acts on (valid, within
+    `guide_goal_check`'s bounds): a malformed goal on the channel (a fault, a bad client) is
+    dropped by planning, so it must not become the goal the mission is judged against."""
+    return [
+        g for g in log.messages.get("guide_goal", []) if g.valid and guide_goal_check(g) is None
+    ]
+
+
 def compute_metrics(
     log: MissionLog, params: ModelParams | None = None, grid: OccupancyGrid | None = None
 ) -> dict:
     params = params or ModelParams()
     grid = mission_map(log, grid)
     out: dict = {"log": str(log.path), "undecodable_events": log.undecodable}
-    goal = log.last("guide_goal")
+    goals = accepted_goals(log)
+    goal = goals[-1] if goals else None
     gt = log.series(
         "sim_ground_truth",
         "robot_x", "robot_y", "robot_theta", "person_x", "person_y", "person_vx", "person_vy",
@@ -76,7 +87,7 @@ def compute_metrics(
     if t.size and goal is not None:
         d_goal = np.hypot(gt["person_x"] - goal.x, gt["person_y"] - goal.y)
         reached = np.flatnonzero(d_goal <= goal.tolerance)
-        t0 = log.series("guide_goal")["t"][0]
+        t0 = goals[0].utime * 1e-6
         out["goal"] = {"x": goal.x, "y": goal.y, "tolerance": goal.tolerance}
         out["time_to_goal_s"] = float(t[reached[0]] - t0) if reached.size else None
         out["final_person_to_goal_m"] = float(d_goal[-1])

@@ -15,6 +15,7 @@ import numpy as np
 from domain.model import SLACK, ModelParams
 from domain.occupancy_map import OccupancyGrid
 from evaluation.mission_log import MissionLog
+from evaluation.mission_metrics import accepted_goals
 
 SNAPSHOT_EVERY_S = 5.0
 
@@ -41,8 +42,9 @@ def plot_trajectories(
             ax.add_patch(plt.Circle((hx, hy), params.person_radius, color="tab:orange", alpha=0.4))
             ax.annotate(f"{t[k] - t[0]:.0f}s", (rx, ry), fontsize=7, xytext=(3, 3),
                         textcoords="offset points")  # fmt: skip
-    goal = log.last("guide_goal")
-    if goal is not None:
+    goals = accepted_goals(log)
+    if goals:
+        goal = goals[-1]
         ax.plot(goal.x, goal.y, "*", color="tab:green", ms=16, label="person's goal")
     plan = log.series("global_path")
     if plan["t"].size:

@@ -68,6 +68,7 @@ import casadi as ca
 import numpy as np
 
 from control.config import ControlConfig
+from domain.knots import knot_at
 from domain.model import (
     SLACK,
     TAUT,
@@ -647,7 +648,7 @@ class MpcBase:
         if self._prev is None:
             return np.zeros(NU)
         elapsed = 0.0 if t_now is None else t_now - self._prev.t
-        k = int(np.searchsorted(self._prev.times, elapsed, side="right")) - 1
+        k = knot_at(self._prev.times, elapsed)
         if k >= len(self._prev.inputs) or not np.isfinite(elapsed):
             return np.zeros(NU)
         return self._prev.inputs[max(k, 0)].copy()

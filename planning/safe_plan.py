@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from domain.knots import knot_at
 from domain.model import SLACK, TAUT, ModelParams, step
 from lcmtypes.local_plan_lcmt import local_plan_lcmt
 from planning.config import SafePlanConfig
@@ -61,7 +62,7 @@ class LocalPlanResult:
         """The input held at time t [s] after the plan's start (zeros after its end)."""
         if len(self.inputs) == 0 or t >= self.times[-1] or not np.isfinite(t):
             return np.zeros(3)
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        k = knot_at(self.times, t)
         return self.inputs[max(k, 0)].copy()
 
     @classmethod

@@ -29,6 +29,16 @@ def test_input_at_each_knot_is_that_knots_input():
         assert s.u.vx == VX[k] and math.isclose(s.u.omega, W[k], rel_tol=1e-6)
 
 
+def test_a_sample_on_a_knot_of_a_tenth_of_a_second_takes_that_knot():
+    # Knot times as float32 message fields, elapsed times from microsecond stamps: compared
+    # as they are, 0.3 s after the stamp fell before the float32 knot 0.3 (0.30000001).
+    t = [round(0.1 * k, 1) for k in range(26)]
+    plan = Plan.from_msg(make_plan(START, t, [0.01 * k for k in range(26)]), START)
+    for k in range(25):
+        s = plan.sample(START + 100_000 * k)
+        assert s is not None and s.knot == k
+
+
 def test_input_between_knots_holds_the_earlier_knot():
     plan = _plan()
     for k in range(len(T) - 1):

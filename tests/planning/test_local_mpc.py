@@ -30,7 +30,13 @@ from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import L_TOL, FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
 from planning.mpc_codegen import CodegenError, check_library, find_library, library_path
-from planning.safe_plan import STATUS_OK, STATUS_SAFE_STOP, LocalPlanResult, ramp_down
+from planning.safe_plan import (
+    STATUS_OK,
+    STATUS_SAFE_STOP,
+    LocalPlanResult,
+    ramp_down,
+    safe_stop_plan,
+)
 from tests.conftest import SCENARIOS
 
 PARAMS = ModelParams()
@@ -183,6 +189,20 @@ def test_a_failed_solve_decelerates_from_the_current_input(grid):
     assert plan.inputs[0, 0] == pytest.approx(first.inputs[0, 0])
     dv = np.abs(np.diff(np.hypot(plan.inputs[:, 0], plan.inputs[:, 1])))
     assert np.all(dv <= SAFE.decel * SAFE.dt + 1e-9) and np.all(plan.inputs[-1] == 0.0)
+
+
+def test_stop_plans_replaced_on_their_knots_still_ramp_down():
+    """Regression (`bench.faults` garbage_out_of_range): planning replaces a failed solve's
+    stop ramp every 0.1 s, on the ramp's own knots, and starts the next ramp from the input the
+    robot executes then. Elapsed times come from microsecond stamps: 100 000 us * 1e-6 is a hair
+    below 0.1, so the first input was read again, and the speed never came down."""
+    u, utime = np.array([0.55, -0.03, -0.04]), 14_000_000
+    q = np.array([4.7, 4.0, 0.0, 0.0, 1.18])
+    for _ in range(round(0.55 / (SAFE.decel * 0.1)) + 1):
+        plan = safe_stop_plan(q, SLACK, u, PARAMS, SAFE, "solver failed")
+        u = plan.input_at((utime + 100_000 - utime) * 1e-6)
+        utime += 100_000
+    assert np.all(u == 0.0)
 
 
 def test_ramp_down_stops_within_the_deceleration_limits():
