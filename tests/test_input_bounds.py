@@ -13,6 +13,7 @@ from control.node import ControlNode
 from domain.model import ModelParams
 from domain.scenario import Scenario
 from evaluation.mission import goal_message
+from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
@@ -23,6 +24,7 @@ from planning.node import PlanningNode
 from runtime.input_bounds import (
     LOAD_CELL_FULL_SCALE_N,
     MAX_GOAL_TOLERANCE_M,
+    gimbal_command_check,
     gimbal_state_check,
     guide_goal_check,
     hybrid_state_check,
@@ -31,6 +33,7 @@ from runtime.input_bounds import (
     state_estimator_check,
 )
 from runtime.lockstep import LockstepRuntime
+from sim.node import SimNode
 from sim.odometry import quat_from_rpy
 from tests.conftest import SCENARIOS
 
@@ -141,6 +144,25 @@ def test_perception_ignores_an_out_of_range_gimbal_reading_and_counts_it():
     rt.inject("gimbal_state", reading.encode())
     rt.run_for(1.1)
     assert node.gimbal_pan == pytest.approx(0.5)  # kept
+    assert beats[-1].out_of_range_drops == 1 and "pan" in beats[-1].last_error
+
+
+def test_the_sim_gimbal_ignores_an_out_of_range_set_point_and_counts_it():
+    # Clamped to its travel, pan 1e6 turned the camera to its stop, away from the person.
+    scenario = Scenario.load(SCENARIOS / "open_room")
+    node = SimNode.from_scenario(scenario, seed=0)
+    rt = LockstepRuntime([node])
+    beats = _heartbeat(rt, "sim")
+    command = gimbal_command_lcmt()
+    command.pan, command.tilt, command.valid = 2.5, 0.2, True
+    assert gimbal_command_check(_roundtrip(command)) is None
+    rt.inject("gimbal_command", command.encode())
+    rt.run_for(0.05)
+    assert node.world.gimbal.target == pytest.approx((2.5, 0.2))
+    command.pan = 1e6
+    rt.inject("gimbal_command", command.encode())
+    rt.run_for(1.1)
+    assert node.world.gimbal.target == pytest.approx((2.5, 0.2))  # kept
     assert beats[-1].out_of_range_drops == 1 and "pan" in beats[-1].last_error
 
 

@@ -81,7 +81,7 @@ def test_driver_follows_commands_and_reports_newtons_through_faults_and_replug(
         assert all(m.valid and m.tension == pytest.approx(35.0, abs=0.01) for m in tension)
         fake.garbage = b"\x00\x00\xfe"  # line noise between two sentences
         for _ in range(5):
-            _command(bus.lc, 1.0, 3.0)  # tilt beyond its 1.0 rad limit: clamped
+            _command(bus.lc, 1.0, 1.4)  # tilt beyond its 1.0 rad limit: clamped
             bus.pump(0.1)
         assert bus.pump(3, lambda: abs(gimbal[-1].pan - 1.0) < 1e-3 and gimbal[-1].tilt > 0.99)
         assert fake.commands[-1] == (1.0, 1.0)
