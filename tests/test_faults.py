@@ -150,6 +150,15 @@ def test_malformed_messages_on_every_input_channel_are_dropped_and_named(kind, t
         assert _said(row, "dropped", "bad messages"), row["status_seen"]
 
 
+@pytest.mark.parametrize("kind", GARBAGE_KINDS)
+def test_the_mission_completes_after_malformed_messages(kind, tmp_path, prefix):
+    """Regression: after out-of-range garbage every local solve started from the speed of
+    the last good plan, not from the standing robot's (domain.knots), failed, and the pair
+    stood until the timeout."""
+    row = prefix.forked_row(FAULTS_BY_NAME[f"garbage_{kind}"], tmp_path)
+    assert row["outcome"] == "success", row
+
+
 @pytest.mark.parametrize(
     "name", ["person_occluded_3s", "lidar_blackout_3s", "lidar_frozen_3s", "tension_frozen_5s",
              "tension_saturated_5s", "drop_30pct", "delay_150ms", "duplicate_50pct"],
