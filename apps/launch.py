@@ -5,7 +5,8 @@ terminal; then write metrics and plots. The last line printed is the run folder.
 Supervision (apps.supervisor): a crashed or hung process is restarted with backoff and given
 what it needs (the map and the last pose as a prior from the scenario, the goal again); while
 anything is missing the robot is held by an e-stop, and the mission resumes once the stack has
-been healthy for `SETTLE_S`. A process that keeps failing, or the sim, ends the mission as
+been healthy for `SETTLE_S`; while control itself is down, the launcher sends the robot the
+zero command in its place (a real Mini Cheetah keeps its last gamepad values). A process that keeps failing, or the sim, ends the mission as
 `failed`. The mission also ends on arrival, timeout, collision or Ctrl-C; on every exit the
 robot is e-stopped first, control sends its last zero, and the logger stops last. Every fault,
 restart and resume is printed, sent in the launcher heartbeat and written to metrics.json.
@@ -34,6 +35,8 @@ from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
 from apps.supervisor import Supervisor, raise_stack_priority
 from apps.view import keep_view_open, start_view_process, stop_view_process
 from domain.config import load_yaml
+from domain.gamepad import velocity_to_gamepad
+from domain.model import U
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
 from domain.stack import validate_sections
@@ -61,6 +64,7 @@ WATCH_RATE_HZ = 200.0  # exits are seen within 5 ms, so the hold reaches control
 HOLD_RATE_HZ = 10.0  # a held e-stop is repeated, so a restarted control latches it too
 RELEASE_REPEATS = 5  # the release is repeated (at HOLD_RATE_HZ) so one lost datagram cannot
 #                     leave the robot held forever
+STAND_IN_RATE_HZ = 100.0  # control's own command rate: the robot hears the zero as often
 SETTLE_S = 2.0  # the stack must be healthy this long after a fault before the mission resumes
 FINAL_ESTOP_WAIT_S = 0.3  # let control hear the last e-stop before it is stopped
 
@@ -78,6 +82,7 @@ class LauncherNode(MissionNode):
         self.last_q: tuple[float, ...] | None = None  # perception's last estimate, a prior
         self.every(WATCH_RATE_HZ, self.watch)
         self.every(HOLD_RATE_HZ, self.repeat_hold)
+        self.every(STAND_IN_RATE_HZ, self.stand_in_for_control)
         self.every(DISPLAY_RATE_HZ, self.display)
         self._tty = sys.stdout.isatty()
         self._last_line = 0.0
@@ -123,6 +128,16 @@ class LauncherNode(MissionNode):
         elif self._releases_left > 0:
             self._releases_left -= 1
             self.publish_estop(False, "launcher: resumed")
+
+    def stand_in_for_control(self) -> None:
+        """While control is down (exiting, crashed, being restarted) nothing commands the robot,
+        and a real Mini Cheetah keeps its last gamepad values (the sim's robot stops after its
+        0.2 s watchdog): the launcher sends the zero command control would, at control's rate,
+        until the restarted control is heard. Not while control is merely silent: a hung
+        control that came back would share `interface` with it (a hang is found by its
+        heartbeat, killed, and then stood in for)."""
+        if self.started and self.outcome is None and "control" in self.supervisor.missing():
+            self.publish("interface", velocity_to_gamepad(U(0.0, 0.0, 0.0)))
 
     def publish_estop(self, engage: bool, source: str) -> None:
         msg = estop_lcmt()

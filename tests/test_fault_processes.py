@@ -1,6 +1,7 @@
 """Faults on the real multi-process stack (bench.fault_processes), judged from the ground truth
-the sim publishes: a killed planning or perception process stops the robot within 100 ms, is
-restarted, and the mission completes; a hung control lets the robot's
+the sim publishes: a killed planning, perception or control process stops the robot within
+100 ms (a dead control's zero command sent by the launcher in its place), is restarted, and
+the mission completes; a hung control lets the robot's
 watchdog stop it; a second stack is refused; a Ctrl-C while stopping still leaves a complete
 log."""
 
@@ -27,7 +28,7 @@ def _run(name: str, tmp_path) -> dict:
     return row
 
 
-@pytest.fixture(scope="module", params=["planning", "perception"])
+@pytest.fixture(scope="module", params=["planning", "perception", "control"])
 def killed(request, tmp_path_factory) -> tuple[str, dict]:
     """One mission per process killed mid-way, shared by the tests below."""
     process = request.param
