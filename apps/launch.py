@@ -5,8 +5,9 @@ terminal; then write metrics and plots. The last line printed is the run folder.
 Supervision (apps.supervisor): a crashed or hung process is restarted with backoff and given
 what it needs (the map and the last pose as a prior from the scenario, the goal again); while
 anything is missing the robot is held by an e-stop, and the mission resumes once the stack has
-been healthy for `SETTLE_S`; while control itself is down, the launcher sends the robot the
-zero command in its place (a real Mini Cheetah keeps its last gamepad values). A process that keeps failing, or the sim, ends the mission as
+been healthy for `SETTLE_S`; while control itself is down or silent, the launcher sends the
+robot the zero command in its place (a real Mini Cheetah keeps its last gamepad values). A
+process that keeps failing, or the sim, ends the mission as
 `failed`. The mission also ends on arrival, timeout, collision or Ctrl-C; on every exit the
 robot is e-stopped first, control sends its last zero, and the logger stops last. Every fault,
 restart and resume is printed, sent in the launcher heartbeat and written to metrics.json.
@@ -54,6 +55,7 @@ from evaluation.run_folder import (
 from lcmtypes.estop_lcmt import estop_lcmt
 from lcmtypes.hybrid_state_lcmt import hybrid_state_lcmt
 from lcmtypes.process_status_lcmt import process_status_lcmt
+from lcmtypes.velocity_command_lcmt import velocity_command_lcmt
 from runtime.cli import UserError, parser, run_main
 from runtime.lcm_tools import DEFAULT_LCM_URL
 from runtime.process import ProcessRuntime
@@ -65,6 +67,8 @@ HOLD_RATE_HZ = 10.0  # a held e-stop is repeated, so a restarted control latches
 RELEASE_REPEATS = 5  # the release is repeated (at HOLD_RATE_HZ) so one lost datagram cannot
 #                     leave the robot held forever
 STAND_IN_RATE_HZ = 100.0  # control's own command rate: the robot hears the zero as often
+CONTROL_SILENT_S = 0.1  # control's `velocity_command` (100 Hz) silent this long: it is not
+#                         commanding the robot (hung, or dying) [s]
 SETTLE_S = 2.0  # the stack must be healthy this long after a fault before the mission resumes
 FINAL_ESTOP_WAIT_S = 0.3  # let control hear the last e-stop before it is stopped
 
@@ -80,6 +84,8 @@ class LauncherNode(MissionNode):
         self._releases_left = 0
         self._healthy_since: float | None = None
         self.last_q: tuple[float, ...] | None = None  # perception's last estimate, a prior
+        self._control_heard: int | None = None  # utime of control's last `velocity_command`
+        self.subscribe("velocity_command", self.on_velocity_command)
         self.every(WATCH_RATE_HZ, self.watch)
         self.every(HOLD_RATE_HZ, self.repeat_hold)
         self.every(STAND_IN_RATE_HZ, self.stand_in_for_control)
@@ -90,6 +96,9 @@ class LauncherNode(MissionNode):
     def on_peer_status(self, msg: process_status_lcmt) -> None:
         super().on_peer_status(msg)
         self.supervisor.on_heartbeat(msg.name, msg.state)
+
+    def on_velocity_command(self, _: velocity_command_lcmt) -> None:
+        self._control_heard = self.now_utime()
 
     def on_hybrid_state(self, msg: hybrid_state_lcmt) -> None:
         super().on_hybrid_state(msg)
@@ -130,13 +139,18 @@ class LauncherNode(MissionNode):
             self.publish_estop(False, "launcher: resumed")
 
     def stand_in_for_control(self) -> None:
-        """While control is down (exiting, crashed, being restarted) nothing commands the robot,
-        and a real Mini Cheetah keeps its last gamepad values (the sim's robot stops after its
-        0.2 s watchdog): the launcher sends the zero command control would, at control's rate,
-        until the restarted control is heard. Not while control is merely silent: a hung
-        control that came back would share `interface` with it (a hang is found by its
-        heartbeat, killed, and then stood in for)."""
-        if self.started and self.outcome is None and "control" in self.supervisor.missing():
+        """While control is down (exiting, crashed, being restarted) or silent (hung: its
+        `velocity_command`, which only control publishes, missing for CONTROL_SILENT_S),
+        nothing commands the robot, and a real Mini Cheetah keeps its last gamepad values (the
+        sim's robot stops after its own watchdog): the launcher sends the zero command control
+        would, at control's rate, until control is heard again. A control that comes back
+        after a gap starts from the robot's measured velocity, so the two never disagree by
+        more than that first step."""
+        if not self.started or self.outcome is not None:
+            return
+        heard = self._control_heard
+        silent = heard is None or self.now_utime() - heard > CONTROL_SILENT_S * 1e6
+        if silent or "control" in self.supervisor.missing():
             self.publish("interface", velocity_to_gamepad(U(0.0, 0.0, 0.0)))
 
     def publish_estop(self, engage: bool, source: str) -> None:

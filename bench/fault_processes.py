@@ -245,7 +245,26 @@ def _judge(fault: Fault, ear: Listener, fault_s, scenario: Scenario, run_dir) ->
             row.update(stale_s=stale, still_after_stale_s=still_after(truth, stale))
     if fault.kind == "kill" and fault_s is not None and latency is not None:
         row["stop_stages_s"] = stop_stages(run_dir, fault_s, after, row.get("faults_detail", []))
+    if fault.kind == "hang" and fault.process == "control" and (run_dir / "run.lcmlog").exists():
+        row["stand_in_s"] = stand_in_after_silence(run_dir / "run.lcmlog")
     return row
+
+
+def stand_in_after_silence(log_path: Path) -> float | None:
+    """How long after control's last `velocity_command` before its longest silence the first
+    zero `interface` of someone else (the launcher standing in) was logged [s]; None when no
+    command reached the robot in the silence (lcm-logger's receive stamps)."""
+    log = MissionLog.load(log_path, channels=["velocity_command", "interface"])
+    heard = np.asarray(log.log_utimes.get("velocity_command", []), dtype=float) * 1e-6
+    if heard.size < 2:
+        return None
+    k = int(np.argmax(np.diff(heard)))
+    start, end = heard[k], heard[k + 1]
+    for t, m in zip(log.log_utimes.get("interface", []), log.messages.get("interface", []),
+                    strict=True):  # fmt: skip
+        if start < t * 1e-6 < end and not any(from_gamepad(m)):
+            return round(t * 1e-6 - start, 4)
+    return None
 
 
 def stop_stages(run_dir: Path, fault_s: float, after: np.ndarray, events: list[dict]) -> dict:

@@ -1,14 +1,15 @@
 """Faults on the real multi-process stack (bench.fault_processes), judged from the ground truth
 the sim publishes: a killed planning, perception or control process stops the robot within
 100 ms (a dead control's zero command sent by the launcher in its place), is restarted, and
-the mission completes; a hung control lets the robot's
-watchdog stop it; a second stack is refused; a Ctrl-C while stopping still leaves a complete
-log."""
+the mission completes; a hung control is stood in for by the launcher's zero command (and the
+sim's robot's own watchdog stops it too); a second stack is refused; a Ctrl-C while stopping
+still leaves a complete log."""
 
 from __future__ import annotations
 
 import pytest
 
+from apps.launch import CONTROL_SILENT_S
 from bench.fault_processes import run_process_fault
 from bench.faults import FAULTS_BY_NAME, SCENARIO
 from evaluation.mission import Outcome
@@ -57,11 +58,15 @@ def test_a_killed_process_stops_the_robot_within_100_ms(killed):
     assert stages["still_interpolated"] <= STOP_S, row
 
 
-def test_a_hung_control_lets_the_robots_watchdog_stop_it(tmp_path):
+def test_a_hung_control_is_stood_in_for_and_the_robot_stops(tmp_path):
+    """The sim's robot stops on its own watchdog; a real Mini Cheetah has none, so the
+    launcher's zero command must reach it while control is silent."""
     row = _run("control_hung_1s", tmp_path)
     assert row["speed_at_fault_mps"] > 0.2, row
     limit = RobotConfig().command_timeout + STOP_S
     assert row["stop_latency_s"] is not None and row["stop_latency_s"] <= limit, row
+    assert row["stand_in_s"] is not None and row["stand_in_s"] <= CONTROL_SILENT_S + STOP_S, row
+    assert row["outcome"] == Outcome.SUCCESS, row
 
 
 def test_a_second_stack_on_the_same_url_is_refused_and_the_first_completes(tmp_path):
