@@ -7,10 +7,10 @@ what it needs (the map and the last pose as a prior from the scenario, the goal 
 anything is missing the robot is held by an e-stop, and the mission resumes once the stack has
 been healthy for `SETTLE_S`; while control itself is down or silent, the launcher sends the
 robot the zero command in its place (a real Mini Cheetah keeps its last gamepad values). A
-process that keeps failing, or the sim, ends the mission as
-`failed`. The mission also ends on arrival, timeout, collision or Ctrl-C; on every exit the
-robot is e-stopped first, control sends its last zero, and the logger stops last. Every fault,
-restart and resume is printed, sent in the launcher heartbeat and written to metrics.json.
+process that keeps failing, or the sim, ends the mission as `failed`. The mission also ends on
+arrival, timeout, collision or Ctrl-C; on every exit the robot is e-stopped first, control
+sends its last zero, and the logger stops last. Every fault, restart and resume is printed,
+sent in the launcher heartbeat and written to metrics.json.
 
 A stack is refused on an LCM URL another stack already uses (apps.bus_claim).
 
@@ -85,6 +85,7 @@ class LauncherNode(MissionNode):
         self._healthy_since: float | None = None
         self.last_q: tuple[float, ...] | None = None  # perception's last estimate, a prior
         self._control_heard: int | None = None  # utime of control's last `velocity_command`
+        self._control_down = False  # control among the children `watch` found missing
         self.subscribe("velocity_command", self.on_velocity_command)
         self.every(WATCH_RATE_HZ, self.watch)
         self.every(HOLD_RATE_HZ, self.repeat_hold)
@@ -115,6 +116,7 @@ class LauncherNode(MissionNode):
         if not self.started or self.outcome is not None:
             return
         missing = sup.missing()
+        self._control_down = "control" in missing
         if missing:
             self._healthy_since = None
             reason = f"{', '.join(missing)} not running"
@@ -150,7 +152,7 @@ class LauncherNode(MissionNode):
             return
         heard = self._control_heard
         silent = heard is None or self.now_utime() - heard > CONTROL_SILENT_S * 1e6
-        if silent or "control" in self.supervisor.missing():
+        if silent or self._control_down:
             self.publish("interface", velocity_to_gamepad(U(0.0, 0.0, 0.0)))
 
     def publish_estop(self, engage: bool, source: str) -> None:

@@ -25,7 +25,7 @@ from drivers.serial_driver import SerialDriver
 from lcmtypes.gimbal_command_lcmt import gimbal_command_lcmt
 from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
-from runtime.input_bounds import gimbal_command_check
+from runtime.input_bounds import gimbal_angles_check
 from runtime.node import NodeState
 
 HELLO_REPEAT_S = 0.5  # ask `$Q` again this often until the board answers [s]
@@ -43,7 +43,7 @@ class GimbalLeashNode(SerialDriver):
         self.board_fault = ""
         self.counts = {"gimbal_state": 0, "leash_tension": 0, "commands": 0, "faults": 0}
         self.last_counts: int | None = None
-        self.subscribe("gimbal_command", self.on_gimbal_command, check=gimbal_command_check)
+        self.subscribe("gimbal_command", self.on_gimbal_command, check=gimbal_angles_check)
 
     @property
     def ready(self) -> bool:

@@ -53,7 +53,7 @@ from perception.person_tracking import (
     TRACKING,
     PersonTracker,
 )
-from runtime.input_bounds import gimbal_state_check, leash_tension_check, state_estimator_check
+from runtime.input_bounds import gimbal_angles_check, leash_tension_check, state_estimator_check
 from runtime.node import Node, NodeState
 
 MAX_AGE_S = 1e6  # ages are published finite (a NaN/inf field would be dropped by receivers)
@@ -122,7 +122,7 @@ class PerceptionNode(Node):
         self.subscribe("lidar_scan", self.on_scan, allow_nonfinite=True)
         self.subscribe("depth_image", self.on_depth)
         self.subscribe("leash_tension", self.on_tension, check=leash_tension_check)
-        self.subscribe("gimbal_state", self.on_gimbal_state, check=gimbal_state_check)
+        self.subscribe("gimbal_state", self.on_gimbal_state, check=gimbal_angles_check)
         rates = config.rates
         self.every(rates.hybrid_state, self.publish_hybrid, name="hybrid_state")
         self.every(rates.robot_pose_odom, self.publish_odom_pose, name="robot_pose_odom")

@@ -302,8 +302,10 @@ class LatticeSearch:
         near the goal, Smac-style, at least the obstacle-free Dubins path to the final heading,
         unless a slack repositioning (its switch penalties at least) turns the pair cheaper."""
         far = self.far_heuristic(px, py)
-        if far is not None:
-            return far
+        return far if far is not None else self.near_heuristic(px, py, psi)
+
+    def near_heuristic(self, px: float, py: float, psi: float) -> float:
+        """The heuristic within the shot range of the goal (where `far_heuristic` is None)."""
         walk = self.reach.distance(px, py)
         gx, gy = self.final.person
         if self.final.psi is not None:
@@ -341,7 +343,7 @@ class LatticeSearch:
                 # self.push inlined
                 h = far_heuristic(x, y)
                 if h is None:
-                    h = self.heuristic(x, y, self.psi(k + turn))
+                    h = self.near_heuristic(x, y, self.psi(k + turn))
                 if h != math.inf:
                     entry = (x, y, k + turn, index, _TAUT, j)
                     heappush(heap, (g + cost + h, next(tie), g + cost, entry))

@@ -104,26 +104,16 @@ def state_estimator_check(msg: state_estimator_lcmt) -> str | None:
     return None
 
 
-def gimbal_state_check(msg: gimbal_state_lcmt) -> str | None:
-    """A camera gimbal's measured angles: pan within one turn either way, tilt within +-pi/2.
-    Perception places every detection through the pan, so a garbage reading would put the
-    person anywhere."""
-    return _gimbal_angles_problem(msg.pan, msg.tilt)
-
-
-def gimbal_command_check(msg: gimbal_command_lcmt) -> str | None:
-    """A gimbal set-point within the same bounds. The gimbal clamps a set-point to its travel,
-    so a garbage one (pan 1e6) would turn the camera to its stop, away from the person, and
-    hold it there: the track is lost for as long as the garbage lasts (measured, `bench.faults`
-    garbage_out_of_range)."""
-    return _gimbal_angles_problem(msg.pan, msg.tilt)
-
-
-def _gimbal_angles_problem(pan: float, tilt: float) -> str | None:
-    if not _within(pan, -2 * math.pi, 2 * math.pi):
-        return f"pan {pan:.3g} rad outside [-2 pi, 2 pi]"
-    if not _within(tilt, -math.pi / 2, math.pi / 2):
-        return f"tilt {tilt:.3g} rad outside [-pi/2, pi/2]"
+def gimbal_angles_check(msg: gimbal_state_lcmt | gimbal_command_lcmt) -> str | None:
+    """A camera gimbal's angles, measured or commanded: pan within one turn either way, tilt
+    within +-pi/2. Perception places every detection through the measured pan, so a garbage
+    reading would put the person anywhere; the gimbal clamps a set-point to its travel, so a
+    garbage one (pan 1e6) would turn the camera to its stop, away from the person, for as long
+    as the garbage lasts (measured, `bench.faults` garbage_out_of_range)."""
+    if not _within(msg.pan, -2 * math.pi, 2 * math.pi):
+        return f"pan {msg.pan:.3g} rad outside [-2 pi, 2 pi]"
+    if not _within(msg.tilt, -math.pi / 2, math.pi / 2):
+        return f"tilt {msg.tilt:.3g} rad outside [-pi/2, pi/2]"
     return None
 
 

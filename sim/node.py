@@ -21,7 +21,7 @@ from lcmtypes.gimbal_state_lcmt import gimbal_state_lcmt
 from lcmtypes.leash_tension_lcmt import leash_tension_lcmt
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.sim_ground_truth_lcmt import sim_ground_truth_lcmt
-from runtime.input_bounds import gimbal_command_check
+from runtime.input_bounds import gimbal_angles_check
 from runtime.node import Node, NodeState
 from sim.camera import DepthCamera
 from sim.robot import command_from_gamepad
@@ -38,7 +38,7 @@ class SimNode(Node):
         self.world = world
         rates = world.cfg.rates
         self.subscribe("interface", self.on_interface)
-        self.subscribe("gimbal_command", self.on_gimbal_command, check=gimbal_command_check)
+        self.subscribe("gimbal_command", self.on_gimbal_command, check=gimbal_angles_check)
         self.every(rates.physics, self.physics, name="physics")
         self.every(rates.tension, self.publish_tension, name="tension")
         self.every(rates.gimbal_state, self.publish_gimbal, name="gimbal_state")

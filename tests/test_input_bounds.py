@@ -24,8 +24,7 @@ from planning.node import PlanningNode
 from runtime.input_bounds import (
     LOAD_CELL_FULL_SCALE_N,
     MAX_GOAL_TOLERANCE_M,
-    gimbal_command_check,
-    gimbal_state_check,
+    gimbal_angles_check,
     guide_goal_check,
     hybrid_state_check,
     leash_tension_check,
@@ -113,11 +112,11 @@ def test_tension_and_robot_state_bounds():
 def test_gimbal_and_heartbeat_bounds():
     gimbal = gimbal_state_lcmt()
     gimbal.pan, gimbal.tilt, gimbal.valid = -3.6, 1.0, True  # the gimbal's own limits
-    assert gimbal_state_check(_roundtrip(gimbal)) is None
+    assert gimbal_angles_check(_roundtrip(gimbal)) is None
     gimbal.pan = 1e6
-    assert "pan" in (gimbal_state_check(_roundtrip(gimbal)) or "")
+    assert "pan" in (gimbal_angles_check(_roundtrip(gimbal)) or "")
     gimbal.pan, gimbal.tilt = 0.0, 2.0
-    assert "tilt" in (gimbal_state_check(_roundtrip(gimbal)) or "")
+    assert "tilt" in (gimbal_angles_check(_roundtrip(gimbal)) or "")
     beat = process_status_lcmt()
     beat.name, beat.state, beat.loop_rate, beat.last_error, beat.detail = "planning", 1, 10, "", ""
     check = process_status_check("planning")
@@ -155,7 +154,7 @@ def test_the_sim_gimbal_ignores_an_out_of_range_set_point_and_counts_it():
     beats = _heartbeat(rt, "sim")
     command = gimbal_command_lcmt()
     command.pan, command.tilt, command.valid = 2.5, 0.2, True
-    assert gimbal_command_check(_roundtrip(command)) is None
+    assert gimbal_angles_check(_roundtrip(command)) is None
     rt.inject("gimbal_command", command.encode())
     rt.run_for(0.05)
     assert node.world.gimbal.target == pytest.approx((2.5, 0.2))
