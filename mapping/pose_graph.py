@@ -6,6 +6,15 @@ e_ij = t2v(Z_ij⁻¹ (X_i⁻¹ X_j)), vectorised over edges and solved with Supe
 Loop-closure edges sit behind a Cauchy kernel (iteratively reweighted) so a wrong closure is
 down-weighted instead of bending the whole map: measured on a 40-node square loop with one
 closure 5 m off, a Huber kernel (constant pull) left 2.9 m of error, Cauchy 0.08 m.
+
+The kernel cannot tell a wrong closure from a right one that corrects a long loop's drift:
+both start far off, both get almost no weight, both are switched off. A closure is therefore
+judged with the ones it came with, as RRR does (Latif et al., "Robust loop closing over time
+for pose graph SLAM", 2013): closures from one place to one older place (one anchor, nodes
+close together) form a cluster, and a switched-off cluster of at least `min_cluster` is tried
+at full weight; it is kept when every one of its closures, and every closure kept before,
+then fits (chi2 below the threshold). On MIT CSAIL six closures agreeing on a 1.5 m
+correction after an 80 m loop had all been switched off, and a corridor was mapped twice.
 """
 
 from __future__ import annotations
@@ -18,7 +27,11 @@ from domain.se2 import wrap_angle
 
 
 class PoseGraph:
-    def __init__(self) -> None:
+    def __init__(self, min_cluster: int = 3, cluster_gap: int = 10) -> None:
+        """`min_cluster`: closures a switched-off cluster needs to be tried at full weight;
+        `cluster_gap`: the most nodes between neighbouring closures of one cluster."""
+        self.min_cluster = min_cluster
+        self.cluster_gap = cluster_gap
         self.poses = np.zeros((0, 3))
         self._i: list[int] = []
         self._j: list[int] = []
@@ -26,6 +39,8 @@ class PoseGraph:
         self._info: list[np.ndarray] = []
         self._robust: list[bool] = []
         self._off: set[int] = set()  # robust edges switched off as inconsistent
+        self._tried: set[frozenset[int]] = set()  # switched-off clusters tried at full weight
+        self._full_weight: set[int] = set()  # robust edges without the kernel (a cluster tried)
 
     def add_node(self, pose: tuple[float, float, float]) -> int:
         self.poses = np.vstack((self.poses, np.asarray(pose, dtype=np.float64)[None]))
@@ -60,11 +75,7 @@ class PoseGraph:
         robust[list(self._off)] = False
         if not robust.any():
             return 0
-        e, _ = self._errors(
-            self.poses, np.asarray(self._i), np.asarray(self._j), np.asarray(self._z)
-        )
-        chi2 = np.einsum("ea,eab,eb->e", e, np.asarray(self._info), e)
-        bad = np.flatnonzero(robust & (chi2 > chi2_threshold)).tolist()
+        bad = np.flatnonzero(robust & (self.edge_chi2() > chi2_threshold)).tolist()
         self._off.update(bad)
         return len(bad)
 
@@ -102,7 +113,66 @@ class PoseGraph:
         chi2 = self._gauss_newton(iterations, kernel)
         if outlier_chi2 is not None and self.drop_outliers(outlier_chi2):
             chi2 = self._gauss_newton(iterations, kernel)
+        if outlier_chi2 is not None and self.restore_clusters(iterations, kernel, outlier_chi2):
+            chi2 = self._gauss_newton(iterations, kernel)
         return chi2
+
+    def clusters(self) -> list[list[int]]:
+        """The switched-off robust edges in clusters: one anchor node i, and nodes j each
+        within `cluster_gap` of the cluster's last; largest first."""
+        by_anchor: dict[int, list[int]] = {}
+        for e in sorted(self._off, key=lambda e: (self._i[e], self._j[e])):
+            by_anchor.setdefault(self._i[e], []).append(e)
+        out: list[list[int]] = []
+        for edges in by_anchor.values():
+            run = [edges[0]]
+            for e in edges[1:]:
+                if self._j[e] - self._j[run[-1]] <= self.cluster_gap:
+                    run.append(e)
+                else:
+                    out.append(run)
+                    run = [e]
+            out.append(run)
+        return sorted(out, key=len, reverse=True)
+
+    def restore_clusters(self, iterations: int, kernel: float, chi2_threshold: float) -> int:
+        """Try each switched-off cluster of `min_cluster` or more closures (not tried before
+        as it is) at full weight. It comes back when it then fits and the closures on before
+        all fit too, or all but fewer than it has (those are switched off in its place: one
+        closure against several that agree is the likelier wrong one); returns how many
+        clusters came back."""
+        restored = 0
+        for cluster in self.clusters():
+            key = frozenset(cluster)
+            if len(cluster) < self.min_cluster or key in self._tried:
+                continue
+            self._tried.add(key)
+            kept = [e for e, r in enumerate(self._robust) if r and e not in self._off]
+            saved, saved_off = self.poses.copy(), set(self._off)
+            self._off.difference_update(cluster)
+            self._full_weight = set(cluster)
+            self._gauss_newton(iterations, kernel)
+            chi2 = self.edge_chi2()
+            against = [e for e in kept if chi2[e] > chi2_threshold]
+            if against and len(against) < len(cluster):
+                self._off.update(against)
+                self._gauss_newton(iterations, kernel)
+                chi2 = self.edge_chi2()
+                kept = [e for e in kept if e not in self._off]
+                against = [e for e in kept if chi2[e] > chi2_threshold]
+            self._full_weight = set()
+            if not against and max(chi2[cluster]) <= chi2_threshold:
+                restored += 1
+            else:
+                self.poses, self._off = saved, saved_off
+        return restored
+
+    def edge_chi2(self) -> np.ndarray:
+        """Every edge's weighted squared error at the current poses."""
+        e, _ = self._errors(
+            self.poses, np.asarray(self._i), np.asarray(self._j), np.asarray(self._z)
+        )
+        return np.einsum("ea,eab,eb->e", e, np.asarray(self._info), e)
 
     def _gauss_newton(self, iterations: int, kernel: float) -> float:
         n = len(self.poses)
@@ -113,6 +183,7 @@ class PoseGraph:
         z = np.asarray(self._z)
         info = np.asarray(self._info)
         robust = np.asarray(self._robust)
+        robust[list(self._full_weight)] = False
         on = np.ones(len(i))
         on[list(self._off)] = 0.0
         x = self.poses.copy()

@@ -12,7 +12,9 @@ an LCM log of a run, to a trajectory and a ROS map_server occupancy grid.
   (`verify_closure`: well explained, unambiguous across rotations and along corridors, and a
   correction the front end's drift over the loop could have made); the accepted ones become
   closure edges (Cauchy kernel), and `mapping.pose_graph` re-optimises and switches off the
-  closures the optimised graph still contradicts, so one false closure cannot bend a map.
+  closures the optimised graph still contradicts, so one false closure cannot bend a map;
+  switched-off closures that agree with each other in a cluster are tried again together,
+  so that a long loop's drift is still corrected.
 - Output: every scan's pose from its keyframe; the map from hits vs. free space (filled
   visible polygons) of the keyframes.
 
@@ -75,6 +77,11 @@ class MappingConfig:
     closure_drift_theta: float = 0.1  # ... and by this much heading ... [rad]
     closure_drift_theta_rate: float = 0.01  # ... plus this per metre round the loop [rad/m]
     closure_outlier_chi2: float = 16.3  # after optimising, a closure this far off is dropped [-]
+    # Switched-off closures from one place to one older place (one anchor, keyframes at most
+    # `closure_cluster_gap` apart) are tried again together, at full weight, when there are
+    # `closure_cluster_min` of them (`mapping.pose_graph`) [-]
+    closure_cluster_min: int = 3
+    closure_cluster_gap: int = 10
     closure_sigma_xy: float = 0.05  # closure edge noise [m]
     closure_sigma_theta: float = 0.02  # [rad]
     edge_sigma_xy: float = 0.02  # front-end keyframe-to-keyframe edge noise [m]
@@ -253,7 +260,7 @@ class ScanMapper:
 
     def __init__(self, config: MappingConfig) -> None:
         self.cfg = config
-        self.graph = PoseGraph()
+        self.graph = PoseGraph(config.closure_cluster_min, config.closure_cluster_gap)
         self.key_points: list[np.ndarray] = []  # body-frame hits of each keyframe node
         self.submaps: list[_Submap] = []
         self._open: list[int] = []  # nodes of the submap being filled

@@ -10,7 +10,8 @@ import pytest
 
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Pose2, Scenario
-from scenarios import catalog, crop_map
+from runtime.cli import UserError
+from scenarios import catalog, crop_map, random_routes
 from scenarios.draw_maps import LAYOUTS, draw_layout
 from tests.conftest import SCENARIOS
 
@@ -88,3 +89,59 @@ def test_crop_keeps_thin_walls_when_coarsening_and_closes_the_map():
     assert closed.occupied[0].all() and closed.occupied[:, -1].all()
     with pytest.raises(ValueError, match="whole multiple"):
         crop_map.crop(grid, (0.0, 3.0, 0.0, 2.0), resolution=0.07)
+
+
+def test_random_routes_are_valid_walkable_and_repeat_for_a_seed(tmp_path):
+    """Routes drawn on a real building load as scenarios, start valid with the pair room
+    around both, have a person's walk of the asked length to the goal, and are the same for
+    the same seed (and not for another)."""
+    from planning.footprint import Footprint
+    from planning.global_planner import GlobalPlannerConfig
+    from planning.person_reach import PersonReach
+
+    map_path = SCENARIOS / "real_intel" / "map.yaml"
+    paths = random_routes.draw_routes(map_path, tmp_path / "a", 3, 8.0, 15.0, 0.6, seed=4)
+    again = random_routes.draw_routes(map_path, tmp_path / "b", 3, 8.0, 15.0, 0.6, seed=4)
+    other = random_routes.draw_routes(map_path, tmp_path / "c", 3, 8.0, 15.0, 0.6, seed=5)
+    text = [p.read_text().splitlines()[2:] for p in paths]  # past the note (it names the folder)
+    assert text == [p.read_text().splitlines()[2:] for p in again]
+    assert text != [p.read_text().splitlines()[2:] for p in other]
+    grid = OccupancyGrid.load(map_path)
+    cfg = GlobalPlannerConfig()
+    for p in paths:
+        s = Scenario.load(p)
+        assert s.name.startswith("real_intel_route_") and s.goal.theta is None
+        assert p.read_text().startswith("# Tests: a route drawn at random on real_intel")
+        assert s.start_problems(grid) == []
+        px, py = s.person_start_xy()
+        for x, y in ((px, py), (s.start.x, s.start.y), (s.goal.x, s.goal.y)):
+            assert grid.distance_at(x, y, blocked=True) >= 0.6 - 1e-9
+        fp = Footprint(grid, s.model, cfg.margin, cfg.leash_clearance)
+        reach = PersonReach(grid, grid.blocked_distance, fp.person_threshold,
+                            (s.goal.x, s.goal.y), 0.1)  # fmt: skip
+        assert 8.0 <= reach.distance(px, py) <= 15.0
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["/no/such/map.yaml", "--out", "x"], "no such file"),
+        ([str(SCENARIOS / "open_room" / "map.yaml"), "--out", "x", "--count", "0"], "--count"),
+        (
+            [
+                str(SCENARIOS / "open_room" / "map.yaml"),
+                "--out",
+                "x",
+                "--min-m",
+                "50",
+                "--max-m",
+                "60",
+            ],
+            "no route",
+        ),
+    ],
+)
+def test_random_routes_bad_input_is_one_line(args, message, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(UserError, match=message):
+        random_routes.main(args)

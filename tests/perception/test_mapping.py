@@ -3,6 +3,7 @@ paper_doorway map and on a slice of the real Intel log, and the build_map comman
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import subprocess
@@ -94,6 +95,54 @@ def test_false_closures_are_switched_off_and_do_not_bend_the_graph(false_closure
     assert set(false_edges) <= set(g.dropped_edges)
     assert err < 0.2
     assert err < err_kernel
+
+
+def _long_loop(cluster: list[int], false_closure: tuple[int, int], config: MappingConfig):
+    """A 10 m square driven once as 160 steps of 0.25 m whose odometry turns 2 mrad per step
+    too far (1.65 m off at the loop's end), with the mapper's edge noise; true closures from
+    the keyframes `cluster` back to the first, and one false closure (i, j) that claims the
+    drifted odometry is right. Returns the graph and the truth."""
+    truth = [(0.0, 0.0, 0.0)]
+    for k in range(160):
+        truth.append(compose(truth[-1], (0.25, 0.0, math.pi / 2 if k % 40 == 39 else 0.0)))
+    rng = np.random.default_rng(0)
+    est = [truth[0]]
+    for a, b in itertools.pairwise(truth):
+        z = np.add(relative(a, b), (0.0, 0.0, 0.002)) + rng.normal(0, [0.005, 0.005, 0.001])
+        est.append(compose(est[-1], tuple(z)))
+    c = config
+    g = PoseGraph(c.closure_cluster_min, c.closure_cluster_gap)
+    for p in est:
+        g.add_node(p)
+    odo = np.diag([1 / c.edge_sigma_xy**2] * 2 + [1 / c.edge_sigma_theta**2])
+    closure = np.diag([1 / c.closure_sigma_xy**2] * 2 + [1 / c.closure_sigma_theta**2])
+    for k in range(1, len(est)):
+        g.add_edge(k - 1, k, relative(est[k - 1], est[k]), odo)
+    for j in cluster:
+        g.add_edge(0, j, relative(truth[0], truth[j]), closure, robust=True)
+    i, j = false_closure
+    g.add_edge(i, j, relative(est[i], est[j]), closure, robust=True)
+    return g, np.array(truth)
+
+
+@pytest.mark.parametrize("cluster_min, corrected", [(3, True), (99, False)])
+def test_closures_agreeing_on_a_long_loops_drift_are_kept_together(cluster_min, corrected):
+    """Five closures agree on a 1.65 m correction: each alone starts far off, the kernel gives
+    it no weight and it is switched off (MIT CSAIL's corridor was mapped twice so), unless the
+    cluster is tried together; then the one false closure against it goes instead."""
+    cfg = dataclasses.replace(MappingConfig(), closure_cluster_min=cluster_min)
+    cluster = [148, 151, 154, 157, 160]
+    g, truth = _long_loop(cluster, (4, 158), cfg)
+    for _ in range(3):  # as the mapper optimises, every few keyframes
+        g.optimize(iterations=cfg.optimize_iterations, outlier_chi2=cfg.closure_outlier_chi2)
+    err = np.abs(g.poses[:, :2] - truth[:, :2]).max()
+    true_edges, false_edge = set(range(160, 165)), 165
+    if corrected:
+        assert err < 0.1
+        assert g.dropped_edges == [false_edge]
+    else:
+        assert err > 1.5
+        assert set(g.dropped_edges) == true_edges
 
 
 @pytest.mark.skipif(not ACES.exists(), reason="real data not present")
@@ -267,8 +316,8 @@ def test_mit_csail_map_has_far_fewer_double_walls_than_odometry(mit_double_walls
 @pytest.mark.skipif(not MIT.exists(), reason="real data not present")
 @pytest.mark.xfail(
     strict=True,
-    reason="known failure: the MIT CSAIL map has 12.2 % doubled walls (raw odometry 21.8 %, "
-    "ACES 1.7 %); a corridor wall seen twice ~0.3 m apart on its diagonal corridor",
+    reason="known failure: the MIT CSAIL map has 11.5 % doubled walls (raw odometry 21.8 %, "
+    "ACES 1.7 %); each quarter of the log mapped alone has 6.7-11.1 % (furniture, railings)",
 )
 def test_mit_csail_map_has_no_double_walls(mit_double_walls):
     """MIT CSAIL has no relations: its map must be consistent, no wall seen twice."""
