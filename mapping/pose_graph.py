@@ -19,6 +19,8 @@ correction after an 80 m loop had all been switched off, and a corridor was mapp
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
@@ -40,7 +42,6 @@ class PoseGraph:
         self._robust: list[bool] = []
         self._off: set[int] = set()  # robust edges switched off as inconsistent
         self._tried: set[frozenset[int]] = set()  # switched-off clusters tried at full weight
-        self._full_weight: set[int] = set()  # robust edges without the kernel (a cluster tried)
 
     def add_node(self, pose: tuple[float, float, float]) -> int:
         self.poses = np.vstack((self.poses, np.asarray(pose, dtype=np.float64)[None]))
@@ -150,17 +151,15 @@ class PoseGraph:
             kept = [e for e, r in enumerate(self._robust) if r and e not in self._off]
             saved, saved_off = self.poses.copy(), set(self._off)
             self._off.difference_update(cluster)
-            self._full_weight = set(cluster)
-            self._gauss_newton(iterations, kernel)
+            self._gauss_newton(iterations, kernel, full_weight=cluster)
             chi2 = self.edge_chi2()
             against = [e for e in kept if chi2[e] > chi2_threshold]
             if against and len(against) < len(cluster):
                 self._off.update(against)
-                self._gauss_newton(iterations, kernel)
+                self._gauss_newton(iterations, kernel, full_weight=cluster)
                 chi2 = self.edge_chi2()
                 kept = [e for e in kept if e not in self._off]
                 against = [e for e in kept if chi2[e] > chi2_threshold]
-            self._full_weight = set()
             if not against and max(chi2[cluster]) <= chi2_threshold:
                 restored += 1
             else:
@@ -174,7 +173,10 @@ class PoseGraph:
         )
         return np.einsum("ea,eab,eb->e", e, np.asarray(self._info), e)
 
-    def _gauss_newton(self, iterations: int, kernel: float) -> float:
+    def _gauss_newton(
+        self, iterations: int, kernel: float, full_weight: Sequence[int] = ()
+    ) -> float:
+        """`full_weight`: robust edges optimised without the kernel (a cluster on trial)."""
         n = len(self.poses)
         if n < 2 or not self._i:
             return 0.0
@@ -183,7 +185,7 @@ class PoseGraph:
         z = np.asarray(self._z)
         info = np.asarray(self._info)
         robust = np.asarray(self._robust)
-        robust[list(self._full_weight)] = False
+        robust[list(full_weight)] = False
         on = np.ones(len(i))
         on[list(self._off)] = 0.0
         x = self.poses.copy()

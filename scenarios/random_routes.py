@@ -7,8 +7,7 @@ along the person's shortest walk (`planning.person_reach` on the map inflated by
 radius and the planner's margin), both at least `--clearance` from walls, so that the pair has
 room to stand there. The robot starts l0 ahead of the person, `--clearance` from walls too,
 facing the first step of that walk (the nearest heading where it fits); the goal leaves the
-heading free. The draw
-comes from `--seed` only: the same map and seed give the same routes.
+heading free. The draw comes from `--seed` only: the same map and seed give the same routes.
 
     python -m scenarios.random_routes MAP.yaml --out DIR [--count N] [--min-m M] [--max-m M]
         [--clearance M] [--seed S]
@@ -70,7 +69,7 @@ def narrowest_passage(grid: OccupancyGrid, reach: PersonReach, px: float, py: fl
         row, col = int(r), int(c)
 
 
-def scenario_dict(name, map_ref, robot, goal, walk_m, timeout, note) -> dict:
+def scenario_dict(name, map_ref, robot, goal, timeout) -> dict:
     return {
         "name": name,
         "map": map_ref,
@@ -79,7 +78,6 @@ def scenario_dict(name, map_ref, robot, goal, walk_m, timeout, note) -> dict:
         "goal": {"x": goal[0], "y": goal[1], "tolerance": TOLERANCE_M},
         "timeout_s": timeout,
         "seed": 0,
-        "_note": note,
     }
 
 
@@ -125,9 +123,8 @@ def draw_routes(
             f"--min-m {min_m} --max-m {max_m} --clearance {clearance} --seed {seed}\n"
         )
         body = scenario_dict(
-            name, map_ref, robot[:3], goal, walk, route_timeout(walk, cfg.comfortable_speed), note
+            name, map_ref, robot[:3], goal, route_timeout(walk, cfg.comfortable_speed)
         )
-        note = body.pop("_note")
         path = out / name / "scenario.yaml"
         path.parent.mkdir(exist_ok=True)
         path.write_text(note + yaml.safe_dump(body, sort_keys=False))
@@ -144,8 +141,9 @@ def _draw_one(grid, fp, params, rng, roomy, min_m, max_m, clearance):
     # Starts: the walk's coarse cells at the asked distance whose centre is roomy.
     rows, cols = np.indices(reach.distance_grid.shape)
     cx, cy = reach.cell_center(rows, cols)
-    walk = reach.distance_grid
-    ok = (walk >= min_m) & (walk <= max_m) & (grid.distance_at(cx, cy, blocked=True) >= clearance)
+    to_goal = reach.distance_grid
+    roomy_start = grid.distance_at(cx, cy, blocked=True) >= clearance
+    ok = (to_goal >= min_m) & (to_goal <= max_m) & roomy_start
     starts = np.argwhere(ok)
     if len(starts) == 0:
         return None
