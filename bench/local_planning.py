@@ -17,6 +17,7 @@ solvers, not deadlines; the speed ratio is taken on the states where both succee
 from __future__ import annotations
 
 import math
+import shutil
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -33,6 +34,7 @@ from planning.config import PlanningConfig
 from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
+from planning.mpc_codegen import ensure_library
 from runtime.cli import parser, run_main
 
 PERIOD = 0.1  # the node's replanning period [s]
@@ -197,9 +199,16 @@ def main(argv: Sequence[str] | None) -> int:
         "fast, free final time": replace(cfg.local, free_final_time=True),
     }
     variants["fast, interpreted NLP (no build-time library)"] = replace(cfg.local, compiled=False)
-    variants["fast, warm solves stop at two acceptable iterates (before 12-18)"] = replace(
+    variants["fast, warm solves stop at the first acceptable iterate (12-18 morning)"] = replace(
+        cfg.local, warm_acceptable_iterations=1
+    )
+    variants["fast, warm solves stop at two acceptable iterates (12-17)"] = replace(
         cfg.local, warm_acceptable_iterations=2
     )
+    shared_only = replace(cfg.local, obstacles=replace(cfg.local.obstacles, knot_nearest=False))
+    if shutil.which("gcc") is not None:  # timed compiled, like the default
+        ensure_library(scenario.model, shared_only, cfg.safe, control, say=print)
+    variants["fast, shared obstacle circles only (12-18 morning)"] = shared_only
     gauss_newton = replace(cfg.local, hessian="gauss-newton")
     variants["fast, Gauss-Newton Hessian in warm starts"] = gauss_newton
     for name, local in variants.items():

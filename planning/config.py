@@ -45,6 +45,11 @@ class ObstacleConfig:
     search_radius: float = 2.0  # consider cells within this of the predicted path [m]
     spacing: float = 0.3  # chosen circles are at least this far apart [m]
     margin: float = 0.05  # d, clearance beyond both radii [m]
+    # Each knot also keeps clear of the blocked cell nearest to its own guessed position
+    # (robot and person): the shared circles are spread apart, and a small object's cell
+    # between two of them was no constraint at all (held-out Intel routes: the robot's disc
+    # touched a 0.5 m object the plans passed with no margin left) [-]
+    knot_nearest: bool = True
     # The person's clearance grows over the horizon by up to this much at its end (linear in
     # the knot's time): a person's position is known now and less sure later (the default sim
     # person is 3-7 cm off the prediction 1 s ahead). Only d counts for rejecting a plan [m]
@@ -77,13 +82,19 @@ class LocalMpcConfig:
     # NLP; without it, or False, CasADi interprets the same NLP (several times slower)
     compiled: bool = True
     max_iterations: int = 30  # solver iterations per warm-started schedule (fast) [-]
-    # A warm solve stops at the first iterate within IPOPT's acceptable tolerances (cold ones
-    # need two in a row), as a real-time iteration scheme would: the plan is replaced 0.1 s
-    # later from a start this close. Measured against 2 (12-18, lockstep): 1.3 iterations per
-    # warm solve instead of 3.4, per-mission solve p95 median 6.0 ms instead of 8.8 (the 200
-    # suite x profile missions); the same successes and collisions (180/200, 0; 36/40, 0;
-    # paper_doorway 20/20, 0), but missions 1.4-4.7 % longer [-]
-    warm_acceptable_iterations: int = 1
+    # A warm solve may stop early, at the first of this many acceptable iterates in a row
+    # (IPOPT's acceptable tolerances; cold ones need two). 10 is in effect never: warm solves
+    # converge to `tol`. Stopping at the first (the setting of 12-18 morning, 1.3 iterations per
+    # warm solve instead of 3.4) left the robot creeping and jittering at a slack leg's end:
+    # where the pull starts is the only target, any arrival time within the horizon costs
+    # alike, and one-iteration plans swung their first input (+0.12 to -0.15 m/s), where
+    # converged ones all moved on (+0.03 to +0.27). With each knot's own obstacle circle
+    # (`ObstacleConfig.knot_nearest`) it stalled paper_doorway seeds 0 and 14 for ~45 s; 2
+    # still stalled seed 0 (70.4 s); converged: 47.5 s, and the whole suite 1.6 % faster
+    # than the code of 12-18 morning. The price is solve time: 5.9 iterations per warm solve,
+    # p95 10.2 ms in bench.local_planning (4.1 stopping at the first), 15-18 ms in
+    # `make run-robot` (README) [-]
+    warm_acceptable_iterations: int = 10
     # A schedule that failed at the previous solve is tried again with this many. Fewer (5)
     # cut a 30-iteration tail seen for 2 s at the side door, but on paper_doorway seed 0 the
     # pair then passed the side door without its slack phase (success, 53.0 s): off until

@@ -151,6 +151,10 @@ class Nlp:
     lbg: np.ndarray
     ubg: np.ndarray
     base_options: dict
+    # Rows of g whose bounds a mode schedule sets, one per knot (fast formulation only):
+    # the tension band F_k - F_MSE and the taut guard v . e_l (`schedule_bounds`)
+    band_rows: np.ndarray
+    guard_rows: np.ndarray
     library: Path | None = None  # the NLP compiled at build time (planning.mpc_codegen)
     _solvers: dict = field(default_factory=dict)
 
@@ -213,8 +217,9 @@ def build_nlp(
     with u_{-1} the input the robot executes now.
 
     Parameters: q0 (5), u_prev (3), q_target (5), schedule s (N), reference robot positions
-    at knots 1..N-1 (2 x (N-1)), robot and person obstacle circles (3 x K each), the fixed
-    horizon (1), the person's walk offset (1, `ModelParams.walk_offset`)."""
+    at knots 1..N-1 (2 x (N-1)), robot and person obstacle circles (3 x K each), with
+    `obstacles.knot_nearest` robot and person circles of knots 1..N (3 x N each, one row per
+    knot), the fixed horizon (1), the person's walk offset (1, `ModelParams.walk_offset`)."""
     lay = Layout(cfg.knots, integer_modes, free_time)
     n, k_obs, w_ = cfg.knots, cfg.obstacles.count, cfg.weights
     f_rates, f_tension = casadi_rates(params), casadi_tension(params)
@@ -224,10 +229,13 @@ def build_nlp(
     p_s = ca.SX.sym("s", n)
     p_ref = ca.SX.sym("ref", 2, n - 1)
     p_obs_r, p_obs_h = ca.SX.sym("obs_r", 3, k_obs), ca.SX.sym("obs_h", 3, k_obs)
+    n_near = n if cfg.obstacles.knot_nearest else 0
+    p_near_r, p_near_h = ca.SX.sym("near_r", 3, n_near), ca.SX.sym("near_h", 3, n_near)
     p_t = ca.SX.sym("t_fixed")
     p_delta = ca.SX.sym("walk_offset")
     params_vec = ca.vertcat(
-        p_q0, p_u0, p_target, p_s, ca.vec(p_ref), ca.vec(p_obs_r), ca.vec(p_obs_h), p_t, p_delta
+        *(p_q0, p_u0, p_target, p_s, ca.vec(p_ref), ca.vec(p_obs_r), ca.vec(p_obs_h)),
+        *(ca.vec(p_near_r), ca.vec(p_near_h), p_t, p_delta),
     )
     stages = [ca.SX.sym(f"w{k}", lay.stage) for k in range(n)]
     z_n, e_n = ca.SX.sym("zN", lay.NZ), ca.SX.sym("eN", lay.NE)
@@ -244,19 +252,21 @@ def build_nlp(
     def obstacle_rows(q: ca.SX, e: ca.SX, k: int) -> list[ca.SX]:
         xh = f_person(q)
         rows = []
-        for obs, pos, radius, slack in (
-            (p_obs_r, q[:2], params.robot_radius, e[0]),
-            (p_obs_h, xh, params.person_radius + person_growth(cfg, k), e[1]),
+        for obs, near, pos, radius, slack in (
+            (p_obs_r, p_near_r, q[:2], params.robot_radius, e[0]),
+            (p_obs_h, p_near_h, xh, params.person_radius + person_growth(cfg, k), e[1]),
         ):
-            for j in range(k_obs):
-                need = cfg.obstacles.margin + radius + obs[2, j]
-                rows.append(ca.sqrt(ca.sumsqr(pos - obs[:2, j]) + 1e-9) + slack - need)
+            circles = [obs[:, j] for j in range(k_obs)] + ([near[:, k - 1]] if n_near else [])
+            for c in circles:
+                need = cfg.obstacles.margin + radius + c[2]
+                rows.append(ca.sqrt(ca.sumsqr(pos - c[:2]) + 1e-9) + slack - need)
         return rows
 
     # Stage-wise order: the gap z_{k+1} - F(z_k, u_k) first, then stage k's own rows.
     g: list[ca.SX] = []
     lbg: list[float] = []
     ubg: list[float] = []
+    band_rows: list[int] = []
 
     def add(rows: list[ca.SX] | ca.SX, lo: float, hi: float) -> None:
         for r in [rows] if isinstance(rows, ca.SX) else rows:
@@ -296,6 +306,7 @@ def build_nlp(
         else:
             # Rows whose bounds the schedule sets per solve (`schedule_bounds`): the tension
             # band and the taut guard v . e_l >= 0; no zero rows, so the NLP stays regular.
+            band_rows.append(len(lbg))
             add([f - f_mse, v_along], -ca.inf, ca.inf)
         add(u[0] ** 2 + u[1] ** 2, 0.0, speed**2)
         du = u - z[lay.U_PREV : lay.U_PREV + NU]
@@ -346,6 +357,8 @@ def build_nlp(
         np.array(lbg, float),
         np.array(ubg, float),
         options,
+        np.array(band_rows, dtype=int),
+        np.array(band_rows, dtype=int) + 1,
     )
 
 
@@ -543,18 +556,13 @@ class MpcBase:
         target = along[-1]
         obs_r = self._selector.select(np.vstack([guess_states[:, :2], target[None, :2]]))
         obs_h = self._selector.select(person)
+        near = [np.zeros((0, 3))] * 2
+        if self.cfg.obstacles.knot_nearest:
+            near = [self._selector.nearest_each(pts[1:]) for pts in (guess_states[:, :2], person)]
         ref_xy = along[1:-1, :2].T.ravel(order="F")
+        circles = [c.T.ravel(order="F") for c in (obs_r, obs_h, *near)]
         return np.concatenate(
-            [
-                q,
-                u_now,
-                target,
-                schedule,
-                ref_xy,
-                obs_r.T.ravel(order="F"),
-                obs_h.T.ravel(order="F"),
-                [horizon, self.params.walk_offset],
-            ]
+            [q, u_now, target, schedule, ref_xy, *circles, [horizon, self.params.walk_offset]]
         )
 
     def _unpack(self, w: np.ndarray, lay: Layout, schedule: np.ndarray, horizon: float) -> tuple:
@@ -783,10 +791,11 @@ def fast_solver_options(
     """IPOPT options measured fastest on bench/local_planning: loose tolerances suffice (a plan
     is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
     caps always (`retry`: the smaller one of a schedule that failed last time); a wall-clock
-    limit only in real time. A warm solve may stop at its first acceptable iterate
-    (`warm_acceptable_iterations`). MUMPS without its permuting scaling (a maximum-weight
-    matching computed at every factorisation): the same iterations and solutions to rounding
-    (cost within 5e-12 on 432 solves of paper_doorway), p50 4.4 -> 3.7 ms."""
+    limit only in real time. A warm solve may stop at an acceptable iterate
+    (`warm_acceptable_iterations`; by default it converges). MUMPS without its permuting
+    scaling (a maximum-weight matching computed at every factorisation): the same iterations
+    and solutions to rounding (cost within 5e-12 on 432 solves of paper_doorway), p50 4.4 ->
+    3.7 ms."""
     warm_cap = cfg.retry_max_iterations if retry else cfg.max_iterations
     opts: dict = {
         "ipopt.max_iter": warm_cap if warm else cfg.cold_max_iterations,
@@ -860,16 +869,10 @@ class FastLocalPlanner(MpcBase):
     @functools.cached_property
     def _rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Indices of the per-knot schedule rows in g (band, guard) and of l_k, F_k in w."""
-        n, k_obs, lay = self.cfg.knots, self.cfg.obstacles.count, self.nlp.layout
-        band, guard, row = [], [], 0
-        for k in range(n):
-            row += lay.NZ + (lay.NZ if k == 0 else 0)
-            band.append(row)
-            guard.append(row + 1)
-            row += 2 + 1 + 3 + (2 * k_obs if k > 0 else 0)
+        lay = self.nlp.layout
         l_idx = np.append(lay.stage_index(lay.Q + 4)[1:], lay.terminal + 4)
         f_idx = lay.stage_index(lay.F)
-        return np.array(band), np.array(guard), l_idx, f_idx
+        return self.nlp.band_rows, self.nlp.guard_rows, l_idx, f_idx
 
     def schedule_bounds(self, schedule: np.ndarray, l_start: float) -> tuple:
         """(lbx, ubx, lbg, ubg) for a mode schedule from a leash length `l_start`: taut

@@ -78,8 +78,10 @@ class PaperLocalPlanner(MpcBase):
 
     @staticmethod
     def _own_config(cfg: LocalMpcConfig) -> LocalMpcConfig:
-        """The paper's clearance: the margin d alone, the same at every knot."""
-        return replace(cfg, obstacles=replace(cfg.obstacles, person_growth=0.0))
+        """The paper's clearance: the margin d alone, the same at every knot, against the
+        shared circles only (the baseline as it was measured)."""
+        obstacles = replace(cfg.obstacles, person_growth=0.0, knot_nearest=False)
+        return replace(cfg, obstacles=obstacles)
 
     @property
     def deadline_s(self) -> float:

@@ -22,9 +22,10 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -35,6 +36,11 @@ LIBRARY_DIR = ROOT / "build" / "mpc"
 FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 CHECK_RTOL = 1e-9  # compiled vs interpreted cost and constraints at a test point [-]
 LOG = logging.getLogger(__name__)
+
+if TYPE_CHECKING:
+    from control.config import ControlConfig
+    from domain.model import ModelParams
+    from planning.config import LocalMpcConfig, SafePlanConfig
 _missing: set[str] = set()  # libraries already reported missing (one line each)
 
 
@@ -104,12 +110,35 @@ def find_library(problem: dict, directory: Path = LIBRARY_DIR) -> Path | None:
     return library
 
 
+def ensure_library(
+    params: ModelParams,
+    local: LocalMpcConfig,
+    safe: SafePlanConfig,
+    control: ControlConfig,
+    say: Callable[[str], None] = lambda line: None,
+) -> Path:
+    """The library of the fast planner's NLP for these settings, compiled and checked if
+    missing (`say` gets one line on what was done); also for a benchmark's variant, so that
+    it is timed compiled like the default."""
+    from planning.local_mpc import FastLocalPlanner, fast_solver_options
+
+    planner = FastLocalPlanner(params, replace(local, compiled=False), safe, control)
+    library = library_path(planner.nlp.problem)
+    if library.exists():
+        say(f"local MPC: {library.relative_to(ROOT)} is up to date")
+        return library
+    say(f"local MPC: compiling {library.relative_to(ROOT)} (about a minute)")
+    solver = planner.nlp.solver(fast_solver_options(local, warm=False, realtime=False))
+    compile_library(solver, library)
+    check_library(planner.nlp.problem, library)
+    return library
+
+
 def main(argv: Sequence[str] | None) -> int:
     from control.config import ControlConfig
     from domain.model import ModelParams
     from domain.scenario import Scenario
     from planning.config import PlanningConfig
-    from planning.local_mpc import FastLocalPlanner, fast_solver_options
     from runtime.cli import parser
 
     ap = parser("planning.mpc_codegen", __doc__.splitlines()[0])
@@ -125,20 +154,15 @@ def main(argv: Sequence[str] | None) -> int:
         planning = s.section("planning", PlanningConfig)
         setups.append((s.model, planning, s.section("control", ControlConfig)))
     done: set[Path] = set()
+    said: set[str] = set()
+
+    def say_once(line: str) -> None:  # most setups share one library
+        if line not in said:
+            said.add(line)
+            print(line, flush=True)
+
     for params, cfg, control in setups:
-        local = replace(cfg.local, compiled=False)
-        planner = FastLocalPlanner(params, local, cfg.safe, control)
-        library = library_path(planner.nlp.problem)
-        if library in done:
-            continue
-        done.add(library)
-        if library.exists():
-            print(f"local MPC: {library.relative_to(ROOT)} is up to date")
-            continue
-        solver = planner.nlp.solver(fast_solver_options(cfg.local, warm=False, realtime=False))
-        print(f"local MPC: compiling {library.relative_to(ROOT)} (about a minute)", flush=True)
-        compile_library(solver, library)
-        check_library(planner.nlp.problem, library)
+        done.add(ensure_library(params, cfg.local, cfg.safe, control, say=say_once))
     for stale in set(LIBRARY_DIR.glob("local_mpc_*.so")) - done:  # of NLPs no longer built
         stale.unlink()
     return 0

@@ -5,13 +5,16 @@ A map has thousands of occupied cells; the MPC takes a fixed, small number of ci
 footprint so that its problem keeps one size and compiles once. Per solve, the occupied
 (and unknown) cells near the predicted path are ranked by their distance to it and picked
 greedily with a minimum spacing, so that the circles spread along the nearest walls instead
-of piling up at one corner. Unused slots are parked far away.
+of piling up at one corner. Unused slots are parked far away. Spread circles can leave a
+small object's cell between two of them unconstrained, so each knot can also have its own
+circle: the cell nearest to that knot's guessed position (`nearest_each`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from domain.occupancy_map import OccupancyGrid
 from planning.config import ObstacleConfig
@@ -33,6 +36,27 @@ class ObstacleSelector:
         self.cells = np.column_stack([cx, cy]).astype(float)
         # A cell is a square; the circle around it must cover its corners.
         self.cell_radius = grid.resolution * np.sqrt(0.5)
+        self._tree = cKDTree(self.cells) if self.cells.size else None
+
+    def _near(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The cells within the search radius's box around `pts`, and their (cells, M)
+        distances to each point."""
+        lo, hi = pts.min(axis=0) - self.cfg.search_radius, pts.max(axis=0) + self.cfg.search_radius
+        cand = self.cells[np.all((self.cells >= lo) & (self.cells <= hi), axis=1)]
+        return cand, np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2)
+
+    def nearest_each(self, points: np.ndarray) -> np.ndarray:
+        """(M, 3) circles: for each of the (M, 2) `points` the cell nearest to it, however far
+        (a real obstacle is never a wrong constraint; parked circles 1 km away kept IPOPT's
+        barrier parameter high and a cold solve at its iteration cap, measured)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.tile([FAR, FAR, 0.0], (len(pts), 1))
+        if self.cells.size == 0 or pts.size == 0:
+            return out
+        _, nearest = self._tree.query(pts)
+        out[:, :2] = self.cells[nearest]
+        out[:, 2] = self.cell_radius
+        return out
 
     def select(self, points: np.ndarray) -> np.ndarray:
         """(count, 3) circles (x, y, r) nearest to the (M, 2) `points`, parked when unused."""
@@ -40,12 +64,10 @@ class ObstacleSelector:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if self.cells.size == 0 or pts.size == 0:
             return out
-        lo, hi = pts.min(axis=0) - self.cfg.search_radius, pts.max(axis=0) + self.cfg.search_radius
-        box = np.all((self.cells >= lo) & (self.cells <= hi), axis=1)
-        cand = self.cells[box]
+        cand, dist = self._near(pts)
         if cand.size == 0:
             return out
-        d = np.min(np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2), axis=1)
+        d = np.min(dist, axis=1)
         near = d <= self.cfg.search_radius
         cand, d = cand[near], d[near]
         # Greedy picks never look past the nearest few hundred cells.

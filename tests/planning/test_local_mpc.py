@@ -457,3 +457,32 @@ def test_the_persons_clearance_grows_over_the_horizon_but_only_the_margin_reject
         check_plan(plan, q, grid, u_now)
         final_y[growth] = float(person_position(Q(*plan.states[-1]))[1])
     assert final_y[CFG.obstacles.person_growth] > final_y[0.0] + 0.02  # [m], off the wall
+
+
+def test_every_knot_keeps_the_margin_from_a_small_objects_corner():
+    # A pull past a 0.4 m object's top, 0.05 m beyond the robot's radius at the start (the
+    # held-out Intel route where the robot's disc touched a small object). The shared circles
+    # are spread 0.3 m apart and leave out the corner the knots pass nearest; with each knot's
+    # own nearest cell the plan keeps the margin d from the object all along.
+    occupied = np.zeros((40, 60), dtype=bool)
+    occupied[9:13, 27:31] = True  # x 2.7-3.1, y 0.9-1.3
+    grid = OccupancyGrid(occupied, 0.1, (0.0, 0.0))
+    q = np.array([1.8, 1.45, 0.0, 0.0, PARAMS.leash_length])
+    ref = line(q, np.array([5.0, 1.45, 0.0, 0.0, PARAMS.leash_length]))
+
+    def clearance(plan: LocalPlanResult) -> float:
+        """The robot's least clearance from the object's square over the knots [m]."""
+        xy = plan.states[1:, :2]
+        dx = np.maximum(np.maximum(2.7 - xy[:, 0], xy[:, 0] - 3.1), 0.0)
+        dy = np.maximum(np.maximum(0.9 - xy[:, 1], xy[:, 1] - 1.3), 0.0)
+        return float(np.hypot(dx, dy).min()) - PARAMS.robot_radius
+
+    shared_only = replace(CFG, obstacles=replace(CFG.obstacles, knot_nearest=False))
+    gaps = {}
+    for cfg in (CFG, shared_only):
+        plan = FastLocalPlanner(PARAMS, cfg, SAFE).solve(q, TAUT, ref, np.ones(40), grid)
+        assert plan.status == STATUS_OK
+        gaps[cfg.obstacles.knot_nearest] = clearance(plan)
+    margin = CFG.obstacles.margin
+    assert gaps[True] >= margin - 0.005  # IPOPT's tolerance on the soft rows
+    assert gaps[False] < margin - 0.02  # the case is one the shared circles alone miss

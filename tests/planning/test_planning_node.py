@@ -304,7 +304,9 @@ def test_a_pair_on_the_plan_end_with_the_person_beside_the_goal_is_recovered():
     the person 0.5 m beside the goal (level with the plan's end), where the local MPC holds the
     robot. Waiting there brings the person no nearer: the node replans from there after
     `end_window_s` (3 s), not the 10 s window, and the pair follows that plan (a slack
-    repositioning that ends beside where it began, then a pull) toward the goal."""
+    repositioning that ends beside where it began, then a pull) toward the goal. (With warm
+    solves run to convergence, 12-18, the pull here starts 2 s later than with one-iteration
+    ones: 8 s after the replan instead of 5.5.)"""
     goal = (3.5, 4.0)
     rt, feeder, node, _plans, paths, _status, _ = run(goal, scenario=SCENARIOS / "dead_end")
     rt.run_for(0.15)
@@ -319,7 +321,7 @@ def test_a_pair_on_the_plan_end_with_the_person_beside_the_goal_is_recovered():
     reason = node.recoveries[0].reason
     assert "advanced 0.00 m along the plan in 3 s on the plan's final pose" in reason
     assert "m from the goal" in reason
-    rt.run_for(5.5)
+    rt.run_for(8.0)
     assert math.dist(person_position(Q(*feeder.q)), goal) < d0 - 0.1
 
 
