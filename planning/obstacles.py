@@ -47,8 +47,8 @@ class ObstacleSelector:
 
     def nearest_each(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) circles: for each of the (M, 2) `points` the cell nearest to it, however far
-        (a real obstacle is never a wrong constraint; parked circles 1 km away kept IPOPT's
-        barrier parameter high and a cold solve at its iteration cap, measured)."""
+        (a real obstacle is never a wrong constraint; circles parked 1 km away held a cold
+        solve at its iteration cap, measured, the mechanism not traced)."""
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         out = np.tile([FAR, FAR, 0.0], (len(pts), 1))
         if self.cells.size == 0 or pts.size == 0:
