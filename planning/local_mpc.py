@@ -680,7 +680,7 @@ class MpcBase:
         start = 0.0
         person = np.array(person_position(Q(*q)), dtype=float)
         for pos, radius in ((q[:2], self.params.robot_radius), (person, self.params.person_radius)):
-            x, y, r = self._selector.select(pos[None, :])[0]  # the nearest circle first
+            x, y, r = self._selector.nearest_each(pos[None, :])[0]
             start = max(start, need - (math.hypot(x - pos[0], y - pos[1]) - r - radius))
         return max(need, start + START_INTRUSION_TOL)
 

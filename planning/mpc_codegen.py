@@ -30,17 +30,17 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+if TYPE_CHECKING:
+    from control.config import ControlConfig
+    from domain.model import ModelParams
+    from planning.config import LocalMpcConfig, SafePlanConfig
+
 ROOT = Path(__file__).resolve().parents[1]
 LIBRARY_DIR = ROOT / "build" / "mpc"
 # What IPOPT evaluates (nlp_grad: the multipliers at the end); the exact Hessian (cold starts).
 FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 CHECK_RTOL = 1e-9  # compiled vs interpreted cost and constraints at a test point [-]
 LOG = logging.getLogger(__name__)
-
-if TYPE_CHECKING:
-    from control.config import ControlConfig
-    from domain.model import ModelParams
-    from planning.config import LocalMpcConfig, SafePlanConfig
 _missing: set[str] = set()  # libraries already reported missing (one line each)
 
 

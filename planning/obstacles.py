@@ -38,13 +38,6 @@ class ObstacleSelector:
         self.cell_radius = grid.resolution * np.sqrt(0.5)
         self._tree = cKDTree(self.cells) if self.cells.size else None
 
-    def _near(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The cells within the search radius's box around `pts`, and their (cells, M)
-        distances to each point."""
-        lo, hi = pts.min(axis=0) - self.cfg.search_radius, pts.max(axis=0) + self.cfg.search_radius
-        cand = self.cells[np.all((self.cells >= lo) & (self.cells <= hi), axis=1)]
-        return cand, np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2)
-
     def nearest_each(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) circles: for each of the (M, 2) `points` the cell nearest to it, however far
         (a real obstacle is never a wrong constraint; circles parked 1 km away held a cold
@@ -64,10 +57,12 @@ class ObstacleSelector:
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         if self.cells.size == 0 or pts.size == 0:
             return out
-        cand, dist = self._near(pts)
+        lo, hi = pts.min(axis=0) - self.cfg.search_radius, pts.max(axis=0) + self.cfg.search_radius
+        box = np.all((self.cells >= lo) & (self.cells <= hi), axis=1)
+        cand = self.cells[box]
         if cand.size == 0:
             return out
-        d = np.min(dist, axis=1)
+        d = np.min(np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=2), axis=1)
         near = d <= self.cfg.search_radius
         cand, d = cand[near], d[near]
         # Greedy picks never look past the nearest few hundred cells.

@@ -35,7 +35,7 @@ def test_each_points_own_circle_is_its_nearest_blocked_cell_however_far():
     points = np.column_stack([rng.uniform(0.0, 6.0, 50), rng.uniform(0.0, 3.7, 50)])
     circles = sel.nearest_each(points)
     blocked = np.argwhere(grid.occupied)
-    centres = np.column_stack([(blocked[:, 1] + 0.5) * 0.1, (blocked[:, 0] + 0.5) * 0.1])
+    centres = np.column_stack(grid.cell_center(blocked[:, 0], blocked[:, 1]))
     nearest = np.linalg.norm(points[:, None] - centres[None], axis=2).min(axis=1)
     assert np.allclose(np.linalg.norm(points - circles[:, :2], axis=1), nearest)
     assert np.all(circles[:, 2] == sel.cell_radius)
