@@ -205,6 +205,9 @@ def main(argv: Sequence[str] | None) -> int:
     variants["fast, warm solves stop at two acceptable iterates (12-17)"] = replace(
         cfg.local, warm_acceptable_iterations=2
     )
+    variants["fast, warm solves from barrier 1e-3 to complementarity 1e-4 (12-18b)"] = replace(
+        cfg.local, warm_mu_init=1e-3, warm_complementarity_tol=1e-4
+    )
     shared_only = replace(cfg.local, obstacles=replace(cfg.local.obstacles, knot_nearest=False))
     if shutil.which("gcc") is not None:  # timed compiled, like the default
         ensure_library(scenario.model, shared_only, cfg.safe, control, say=print)

@@ -95,6 +95,14 @@ class LocalMpcConfig:
     # p95 10.2 ms in bench.local_planning (4.1 stopping at the first), 15-18 ms in
     # `make run-robot` (README) [-]
     warm_acceptable_iterations: int = 10
+    # A warm solve's barrier starts at `warm_mu_init` and it has converged once the
+    # complementarity is within `warm_complementarity_tol` (IPOPT's `tol` and constraint
+    # tolerance stay 1e-4). From 1e-3 to IPOPT's 1e-4 (12-18b) the solver spent most of its
+    # 5.9 iterations lowering the barrier, not moving the plan: on 10 replayed states of
+    # paper_doorway's side door the first inputs agreed with those to 1e-4 within 0.01 m/s, and
+    # bench.local_planning took 1.5 iterations per warm solve [-]
+    warm_mu_init: float = 1e-4
+    warm_complementarity_tol: float = 1e-3
     # A schedule that failed at the previous solve is tried again with this many. Fewer (5)
     # cut a 30-iteration tail seen for 2 s at the side door, but on paper_doorway seed 0 the
     # pair then passed the side door without its slack phase (success, 53.0 s): off until
@@ -128,6 +136,8 @@ class LocalMpcConfig:
             raise ValueError("knots must be at least 2")
         if self.warm_acceptable_iterations < 1:
             raise ValueError("warm_acceptable_iterations must be at least 1")
+        if self.warm_mu_init <= 0.0 or self.warm_complementarity_tol <= 0.0:
+            raise ValueError("warm_mu_init and warm_complementarity_tol must be positive")
         if self.hessian not in ("gauss-newton", "exact"):
             raise ValueError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if not 0 < self.min_horizon_s <= self.horizon_s <= self.max_horizon_s:

@@ -792,10 +792,11 @@ def fast_solver_options(
     is replaced 0.1 s later); a warm start begins with a small barrier parameter. Iteration
     caps always (`retry`: the smaller one of a schedule that failed last time); a wall-clock
     limit only in real time. A warm solve may stop at an acceptable iterate
-    (`warm_acceptable_iterations`; by default it converges). MUMPS without its permuting
-    scaling (a maximum-weight matching computed at every factorisation): the same iterations
-    and solutions to rounding (cost within 5e-12 on 432 solves of paper_doorway), p50 4.4 ->
-    3.7 ms."""
+    (`warm_acceptable_iterations`; by default it converges, from its own barrier start to its
+    own complementarity tolerance: `warm_mu_init`, `warm_complementarity_tol`). MUMPS without
+    its permuting scaling (a maximum-weight matching computed at every factorisation): the same
+    iterations and solutions to rounding (cost within 5e-12 on 432 solves of paper_doorway),
+    p50 4.4 -> 3.7 ms."""
     warm_cap = cfg.retry_max_iterations if retry else cfg.max_iterations
     opts: dict = {
         "ipopt.max_iter": warm_cap if warm else cfg.cold_max_iterations,
@@ -810,7 +811,8 @@ def fast_solver_options(
         opts.update(
             {
                 "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": 1e-3,
+                "ipopt.mu_init": cfg.warm_mu_init,
+                "ipopt.compl_inf_tol": cfg.warm_complementarity_tol,
                 "ipopt.warm_start_bound_push": 1e-6,
                 "ipopt.warm_start_mult_bound_push": 1e-6,
             }
