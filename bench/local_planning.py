@@ -209,9 +209,13 @@ def main(argv: Sequence[str] | None) -> int:
         cfg.local, warm_mu_init=1e-3, warm_complementarity_tol=1e-4
     )
     shared_only = replace(cfg.local, obstacles=replace(cfg.local.obstacles, knot_nearest=False))
+    w = cfg.local.weights
+    paper_slack = replace(cfg.local, weights=replace(w, s_slack_scheduled=w.s_slack))
     if shutil.which("gcc") is not None:  # timed compiled, like the default
-        ensure_library(scenario.model, shared_only, cfg.safe, control, say=print)
+        for local in (shared_only, paper_slack):
+            ensure_library(scenario.model, local, cfg.safe, control, say=print)
     variants["fast, shared obstacle circles only (12-18 morning)"] = shared_only
+    variants["fast, the paper's S_l on the fixed schedules (12-18b)"] = paper_slack
     gauss_newton = replace(cfg.local, hessian="gauss-newton")
     variants["fast, Gauss-Newton Hessian in warm starts"] = gauss_newton
     for name, local in variants.items():

@@ -28,6 +28,14 @@ class MpcWeights:
     s_time: float = 0.5  # S_t, per second of horizon [1/s]
     s_force: float = 0.005  # S_F [1/N]
     s_slack: float = 0.2  # S_l, per metre of slack leash per knot [1/m]
+    # S_l of the fast formulation, whose mode schedules are fixed per solve: there the
+    # schedule, not the cost, sets the modes, and S_l only shaped the slack knots' path. It
+    # charges every knot nearer the person than l0, so the cheapest plan round a standing
+    # person put the walk off to the horizon's end, plan after plan (12-18c: held-out
+    # aces_route_01 with the hesitant person stood 200 s 0.67 m from the goal, long_corridor
+    # with the offset person timed out after 22 recoveries; with 0: 119.7 s and 129.1 s).
+    # Stage tracking of slack knots (weight 2) instead made paper_doorway 112.6 s [1/m]
+    s_slack_scheduled: float = 0.0
     s_dforce: float = 1e-4  # S_dF [1/N^2]
     # Robot position vs the global plan's, at every knot k = 1..N-1 (the time-parameterised
     # reference; q_terminal weighs knot N) [1/m^2]. Off: with 2.0 the robot cut the corner

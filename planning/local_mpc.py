@@ -275,6 +275,7 @@ def build_nlp(
             ubg.extend([hi] * r.numel())
 
     cost = 0.0
+    s_l = w_.s_slack if integer_modes else w_.s_slack_scheduled
     r_input = ca.diag(ca.DM(w_.r_input))
     speed = params.max_speed
     for k in range(n):
@@ -317,7 +318,7 @@ def build_nlp(
             add(obstacle_rows(q, e, k), 0.0, ca.inf)
             cost += w_.s_dforce * (f - z[lay.F_PREV]) ** 2
             cost += w_.track * ca.sumsqr(q[:2] - p_ref[:, k - 1])
-        cost += ca.bilin(r_input, u, u) + w_.s_force * f + w_.s_slack * (l0 - q[4])
+        cost += ca.bilin(r_input, u, u) + w_.s_force * f + s_l * (l0 - q[4])
         cost += cfg.obstacles.penalty * ca.sum1(e)
     add(obstacle_rows(z_n[:NX], e_n, n), 0.0, ca.inf)
     cost += cfg.obstacles.penalty * ca.sum1(e_n)
@@ -677,11 +678,11 @@ class MpcBase:
         of the mission (paper_doorway seed 4: 0.055 m for the person beside the jamb)."""
         assert self._selector is not None
         need = self.cfg.obstacles.margin
-        start = 0.0
-        person = np.array(person_position(Q(*q)), dtype=float)
-        for pos, radius in ((q[:2], self.params.robot_radius), (person, self.params.person_radius)):
-            x, y, r = self._selector.nearest_each(pos[None, :])[0]
-            start = max(start, need - (math.hypot(x - pos[0], y - pos[1]) - r - radius))
+        pos = np.array([q[:2], person_position(Q(*q))], dtype=float)
+        circles = self._selector.nearest_each(pos)
+        radius = np.array([self.params.robot_radius, self.params.person_radius])
+        gap = np.hypot(*(circles[:, :2] - pos).T) - circles[:, 2] - radius
+        start = max(0.0, float(np.max(need - gap)))
         return max(need, start + START_INTRUSION_TOL)
 
     def _toward_person(self, q: np.ndarray, target: np.ndarray) -> bool:

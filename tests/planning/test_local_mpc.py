@@ -345,7 +345,9 @@ def test_a_library_of_another_nlp_is_refused_with_one_log_line(fast, tmp_path, c
 
 def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
     """Regression, seen in a multi-process run: the pair stopped 0.7 m short of the goal with
-    7 cm of slack; every cold solve hit a 30-iteration cap, so it stopped there for good."""
+    7 cm of slack; every cold solve hit a 30-iteration cap, so it stopped there for good. That
+    was with the paper's S_l on the fixed schedules; without it, a 30-iteration cap fails the
+    first schedule and solves the second (24 iterations). The cap is 100 (LocalMpcConfig)."""
     room = OccupancyGrid.load(SCENARIOS / "open_room" / "map.yaml")
     xs = np.arange(2.5, 8.71, 0.25)
     ref = np.column_stack(
@@ -353,7 +355,10 @@ def test_a_cold_start_recovers_a_slack_pair_short_of_its_goal():
     )
     q = np.array([7.97, 3.993, 0.006, 0.063, 1.127])
     modes = np.ones(len(ref), dtype=int)
-    capped = FastLocalPlanner(PARAMS, LocalMpcConfig(cold_max_iterations=30), SAFE)
+    paper_slack = replace(CFG.weights, s_slack_scheduled=CFG.weights.s_slack)
+    capped = FastLocalPlanner(
+        PARAMS, LocalMpcConfig(cold_max_iterations=30, weights=paper_slack), SAFE
+    )
     assert capped.solve(q, SLACK, ref, modes, room, t_now=0.0).status == STATUS_SAFE_STOP
     planner = FastLocalPlanner(PARAMS, CFG, SAFE)
     first = planner.solve(q, SLACK, ref, modes, room, t_now=0.0)
@@ -486,3 +491,39 @@ def test_every_knot_keeps_the_margin_from_a_small_objects_corner():
     margin = CFG.obstacles.margin
     assert gaps[True] >= margin - 0.005  # IPOPT's tolerance on the soft rows
     assert gaps[False] < margin - 0.02  # the case is one the shared circles alone miss
+
+
+def test_a_walk_round_a_standing_person_is_not_put_off():
+    """A slack leg round the person where the corridor's walls bring the robot nearer them
+    than l0. With the paper's S_l on these fixed schedules (it charges every knot nearer the
+    person), the cheapest plan walked later, plan after plan: the robot hung back at l0 (held-out
+    aces_route_01 with a hesitant person stood 200 s 0.67 m from its goal). Without it, the
+    robot walks the leg at once."""
+    scenario = Scenario.load(SCENARIOS / "straight_corridor")  # free y in [1.0, 3.0]
+    corridor = OccupancyGrid.load(scenario.map_path)
+    l0, (px, py) = PARAMS.leash_length, (4.0, 2.0)
+    # East of the person round its north side (0.6 m from them) to its west, then a pull west.
+    psi = np.linspace(0.0, np.pi, 21)
+    r = np.concatenate([np.linspace(l0, 0.6, 6), np.full(9, 0.6), np.linspace(0.6, l0, 6)])
+    theta = psi + 0.5 * np.pi
+    leg = np.column_stack([px + r * np.cos(psi), py + r * np.sin(psi), theta, theta - psi, r])
+    pull = line(leg[-1], leg[-1] + np.array([-2.0, 0.0, 0.0, 0.0, 0.0]), 11)[1:]
+    ref = np.vstack([leg, pull])
+    modes = np.array([SLACK] * len(leg) + [TAUT] * len(pull))
+    times = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref[:, :2], axis=0).T))]) / 0.5
+    assert person_position(Q(*ref[10])) == pytest.approx((px, py))
+
+    def walked_in_2s(s_slack: float) -> float:
+        cfg = replace(CFG, weights=replace(CFG.weights, s_slack_scheduled=s_slack))
+        mpc = FastLocalPlanner(PARAMS, cfg, SAFE, CONTROL)
+        q, mode, u_now = ref[0].copy(), SLACK, np.zeros(3)
+        q[4] = l0 - 0.01
+        for k in range(20):  # 2 s at the node's 10 Hz, each plan's first 0.1 s executed
+            plan = mpc.solve(q, mode, ref, modes, corridor, t_now=0.1 * k, times=times, u_now=u_now)
+            assert plan.status == STATUS_OK, plan.reason
+            u_now = plan.inputs[0]
+            q = rk4_step(q, u_now, SLACK, 0.1, PARAMS)
+        return float(np.hypot(*(leg[-1, :2] - ref[0, :2])) - np.hypot(*(leg[-1, :2] - q[:2])))
+
+    assert walked_in_2s(CFG.weights.s_slack_scheduled) > 0.4  # [m] nearer the leg's end
+    assert walked_in_2s(CFG.weights.s_slack) < 0.2  # the paper's S_l: it hangs back
