@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import time
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -50,8 +51,11 @@ def closed_loop(
     max_time: float,
     *,
     taut_only: bool = False,
+    idle_s: float = 0.0,
 ) -> dict:
-    """Guide the pair along `path` with the fast planner; record states and solve stats."""
+    """Guide the pair along `path` with the fast planner; record states and solve stats.
+    `idle_s`: sleep this long before each solve, as the node waits between its replans (the
+    solve then starts with caches other work has used meanwhile)."""
     params = scenario.model
     planner = FastLocalPlanner(params, cfg.local, cfg.safe, control)
     limiter = AccelLimiter(control.max_accel, control.max_yaw_accel)
@@ -69,6 +73,8 @@ def closed_loop(
             reached = True
             break
         u_now = np.array(limiter.command)
+        if idle_s > 0.0:
+            time.sleep(idle_s)
         plan = planner.solve(
             q, mode, path.waypoints, path.modes, grid, t_now=t, times=times, u_now=u_now
         )
@@ -222,6 +228,12 @@ def main(argv: Sequence[str] | None) -> int:
         v = closed_loop(scenario, grid, replace(cfg, local=local), control, path, args.max_time)
         rows.append(row(name, v["times"], v["iters"], v["status"]))
         extra[name] = loop_summary(v)
+    # The node sleeps between replans; the same closed loop with that idle time shows what the
+    # idle time costs a solve (README: about twice the time of back-to-back solves).
+    idle_name = "fast, idle 90 ms before each solve (as the node)"
+    idle = closed_loop(scenario, grid, cfg, control, path, args.max_time, idle_s=0.09)
+    rows.append(row(idle_name, idle["times"], idle["iters"], idle["status"]))
+    extra[idle_name] = loop_summary(idle)
     if taut_path.ok:
         taut_run = closed_loop(
             scenario, grid, cfg, control, taut_path, args.max_time, taut_only=True
