@@ -10,6 +10,7 @@ against the planning interface of issue 10 (PersonGoal, GlobalPath.times).
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import time
 from collections.abc import Sequence
 
@@ -22,11 +23,13 @@ import numpy as np
 from bench.common import OUT_DIR, print_table, stats_ms, write_json
 from bench.executors import LocalExecutor
 from bench.suite_job import run_job
+from control.config import ControlConfig
 from domain.occupancy_map import OccupancyGrid
 from domain.scenario import Scenario
 from planning.config import PlanningConfig
 from planning.global_planner import PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
+from planning.mpc_codegen import ensure_library
 from runtime.cli import UserError, parser, run_main
 from scenarios import catalog
 from scenarios.draw_maps import draw
@@ -78,7 +81,8 @@ def global_scaling(repeats: int) -> list[dict]:
 
 def local_scaling(solves: int) -> tuple[list[dict], list[dict]]:
     """Warm-started solve times along paper_doorway's global path, varying knots, then the
-    obstacle circles per footprint."""
+    obstacle circles per footprint; every NLP compiled when there is a C compiler (an
+    interpreted one is several times slower and would not compare)."""
     s = Scenario.load(catalog.find(catalog.BUNDLED)["paper_doorway"])
     grid = OccupancyGrid.load(s.map_path)
     cfg = s.section("planning", PlanningConfig)
@@ -88,8 +92,12 @@ def local_scaling(solves: int) -> tuple[list[dict], list[dict]]:
         raise UserError(f"paper_doorway: global planner failed: {path.reason}")
     idx = np.arange(min(solves, len(path.waypoints)))  # consecutive states, as when following
 
+    control = s.section("control", ControlConfig)
+
     def times(local) -> dict:
-        planner = FastLocalPlanner(s.model, local, cfg.safe)
+        if shutil.which("gcc") is not None:  # each size compiled, like the default NLP
+            ensure_library(s.model, local, cfg.safe, control, say=print)
+        planner = FastLocalPlanner(s.model, local, cfg.safe, control)
         out, ok = [], 0
         for k, i in enumerate(idx):
             q = path.waypoints[i].copy()
