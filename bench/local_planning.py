@@ -17,7 +17,6 @@ solvers, not deadlines; the speed ratio is taken on the states where both succee
 from __future__ import annotations
 
 import math
-import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -35,7 +34,7 @@ from planning.config import PlanningConfig
 from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
-from planning.mpc_codegen import ensure_library
+from planning.mpc_codegen import can_compile, ensure_library
 from runtime.cli import parser, run_main
 
 PERIOD = 0.1  # the node's replanning period [s]
@@ -217,7 +216,7 @@ def main(argv: Sequence[str] | None) -> int:
     shared_only = replace(cfg.local, obstacles=replace(cfg.local.obstacles, knot_nearest=False))
     w = cfg.local.weights
     paper_slack = replace(cfg.local, weights=replace(w, s_slack_scheduled=w.s_slack))
-    if shutil.which("gcc") is not None:  # timed compiled, like the default
+    if can_compile():  # timed compiled, like the default
         for local in (shared_only, paper_slack):
             ensure_library(scenario.model, local, cfg.safe, control, say=print)
     variants["fast, shared obstacle circles only (12-18 morning)"] = shared_only

@@ -10,7 +10,6 @@ against the planning interface of issue 10 (PersonGoal, GlobalPath.times).
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import time
 from collections.abc import Sequence
 
@@ -29,7 +28,7 @@ from domain.scenario import Scenario
 from planning.config import PlanningConfig
 from planning.global_planner import PersonGoal, plan_global
 from planning.local_mpc import FastLocalPlanner
-from planning.mpc_codegen import ensure_library
+from planning.mpc_codegen import can_compile, ensure_library
 from runtime.cli import UserError, parser, run_main
 from scenarios import catalog
 from scenarios.draw_maps import draw
@@ -95,7 +94,7 @@ def local_scaling(solves: int) -> tuple[list[dict], list[dict]]:
     control = s.section("control", ControlConfig)
 
     def times(local) -> dict:
-        if shutil.which("gcc") is not None:  # each size compiled, like the default NLP
+        if can_compile():  # each size compiled, like the default NLP
             ensure_library(s.model, local, cfg.safe, control, say=print)
         planner = FastLocalPlanner(s.model, local, cfg.safe, control)
         out, ok = [], 0

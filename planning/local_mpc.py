@@ -151,16 +151,19 @@ class Nlp:
     lbg: np.ndarray
     ubg: np.ndarray
     base_options: dict
-    # Rows of g whose bounds a mode schedule sets, one per knot (fast formulation only):
-    # the tension band F_k - F_MSE and the taut guard v . e_l (`schedule_bounds`)
+    # Rows of g whose bounds a mode schedule sets, one per knot (fast formulation only): the
+    # tension band F_k - F_MSE, each followed by the taut guard v . e_l (`schedule_bounds`)
     band_rows: np.ndarray
-    guard_rows: np.ndarray
     library: Path | None = None  # the NLP compiled at build time (planning.mpc_codegen)
     _solvers: dict = field(default_factory=dict)
 
     @property
     def free_time(self) -> bool:
         return self.layout.free_time
+
+    @property
+    def guard_rows(self) -> np.ndarray:
+        return self.band_rows + 1
 
     def solver(self, options: dict) -> ca.Function:
         key = repr(sorted(options.items()))
@@ -359,7 +362,6 @@ def build_nlp(
         np.array(ubg, float),
         options,
         np.array(band_rows, dtype=int),
-        np.array(band_rows, dtype=int) + 1,
     )
 
 

@@ -39,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LIBRARY_DIR = ROOT / "build" / "mpc"
 # What IPOPT evaluates (nlp_grad: the multipliers at the end); the exact Hessian (cold starts).
 FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+COMPILER = "gcc"  # builds the libraries; without it the planner interprets its NLP
 CHECK_RTOL = 1e-9  # compiled vs interpreted cost and constraints at a test point [-]
 LOG = logging.getLogger(__name__)
 _missing: set[str] = set()  # libraries already reported missing (one line each)
@@ -46,6 +47,11 @@ _missing: set[str] = set()  # libraries already reported missing (one line each)
 
 class CodegenError(RuntimeError):
     """The compiler failed, or a library does not compute its NLP."""
+
+
+def can_compile() -> bool:
+    """Whether this machine has the C compiler the libraries are built with."""
+    return shutil.which(COMPILER) is not None
 
 
 def nlp_digest(problem: dict) -> str:
@@ -70,10 +76,11 @@ def compile_library(solver: ca.Function, library: Path) -> None:
             gen.add(solver.get_function(name))
         gen.generate(tmp + os.sep)
         built = Path(tmp) / library.name
-        cmd = ["gcc", "-fPIC", "-shared", "-O1", str(Path(tmp) / "local_mpc.c"), "-o", str(built)]
+        source = str(Path(tmp) / "local_mpc.c")
+        cmd = [COMPILER, "-fPIC", "-shared", "-O1", source, "-o", str(built)]
         done = subprocess.run([*cmd, "-lm"], capture_output=True, text=True)
         if done.returncode != 0:
-            raise CodegenError(f"gcc failed on the local MPC: {done.stderr.strip()[:400]}")
+            raise CodegenError(f"{COMPILER} failed on the local MPC: {done.stderr.strip()[:400]}")
         os.replace(built, library)
 
 
@@ -144,8 +151,8 @@ def main(argv: Sequence[str] | None) -> int:
     ap = parser("planning.mpc_codegen", __doc__.splitlines()[0])
     ap.add_argument("--scenarios-dir", default=str(ROOT / "scenarios"), help="[scenarios/]")
     args = ap.parse_args(argv)
-    if shutil.which("gcc") is None:
-        print("local MPC: no gcc, nothing compiled (the planner interprets the NLP)")
+    if not can_compile():
+        print(f"local MPC: no {COMPILER}, nothing compiled (the planner interprets the NLP)")
         return 0
     # The defaults, and every bundled scenario's planner (most share the defaults' NLP).
     setups = [(ModelParams(), PlanningConfig(), ControlConfig())]

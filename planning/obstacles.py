@@ -33,8 +33,8 @@ class ObstacleSelector:
         inner = ndimage.binary_erosion(blocked, border_value=1)
         rows, cols = np.nonzero(blocked & ~inner)
         cx, cy = grid.cell_center(rows, cols)
-        self.cells = np.column_stack([cx, cy]).astype(float)
-        self._x, self._y = self.cells[:, 0].copy(), self.cells[:, 1].copy()
+        # Column-major: `select` filters x and y as contiguous columns.
+        self.cells = np.asfortranarray(np.column_stack([cx, cy]), dtype=float)
         # A cell is a square; the circle around it must cover its corners.
         self.cell_radius = grid.resolution * np.sqrt(0.5)
         self._tree = cKDTree(self.cells) if self.cells.size else None
@@ -62,7 +62,7 @@ class ObstacleSelector:
         if self.cells.size == 0 or pts.size == 0:
             return out
         lo, hi = pts.min(axis=0) - cfg.search_radius, pts.max(axis=0) + cfg.search_radius
-        x, y = self._x, self._y
+        x, y = self.cells[:, 0], self.cells[:, 1]
         box = (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
         cx, cy = x[box], y[box]
         dx, dy = cx[:, None] - pts[:, 0], cy[:, None] - pts[:, 1]

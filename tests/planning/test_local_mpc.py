@@ -4,7 +4,6 @@ fixed states, the modes switch where the guards say, and every failure is a safe
 from __future__ import annotations
 
 import math
-import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -29,7 +28,13 @@ from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.global_planner import GlobalPlannerConfig, PersonGoal, plan_global
 from planning.local_mpc import L_TOL, FastLocalPlanner
 from planning.local_mpc_paper import PaperLocalPlanner
-from planning.mpc_codegen import CodegenError, check_library, find_library, library_path
+from planning.mpc_codegen import (
+    CodegenError,
+    can_compile,
+    check_library,
+    find_library,
+    library_path,
+)
 from planning.safe_plan import (
     STATUS_OK,
     STATUS_SAFE_STOP,
@@ -44,7 +49,7 @@ CFG = LocalMpcConfig()  # solves outside real-time mode have iteration budgets o
 SAFE = SafePlanConfig()
 CONTROL = ControlConfig()
 GLOBAL = GlobalPlannerConfig()  # lockstep budgets
-NEEDS_GCC = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc: nothing compiled")
+NEEDS_GCC = pytest.mark.skipif(not can_compile(), reason="no C compiler: nothing compiled")
 
 
 @pytest.fixture(scope="module")
