@@ -735,6 +735,11 @@ class MpcBase:
         end = self._switch_ahead(q, ref, ref_modes) if modes_given else None
         if end is not None:
             hi = min(hi, end + 1)
+        # Nor is it matched before a leg it has begun: a robot backing away from a pull's end
+        # to reposition was matched to the pull again, whose reference ran forward to the end
+        # and then back along the repositioning; between the two it stood still, slack, for
+        # 9 s until the progress monitor replanned (held-out mit_route_01, four times).
+        lo = max(lo, self._switch_done)
         i0 = self._nearest(q, ref, lo, hi)
         self._ref_index = i0
         n = self.cfg.knots

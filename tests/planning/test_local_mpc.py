@@ -449,6 +449,23 @@ def test_each_leg_is_followed_to_its_end_before_the_next(fast):
     assert along[-1, 1] > start[1] + 1.0 and knot_modes[-1] == TAUT
 
 
+def test_a_robot_backing_off_a_pulls_end_stays_on_its_repositioning():
+    """Once at a pull's end, the robot comes back toward the standing person to reposition.
+    Matched to the pull again (it lies nearer the robot than the swing's first waypoints, the
+    person short of where the plan left them), the reference ran east to the pull's end, taut,
+    and then back along the swing: the robot stood still between the two for 9 s at a time
+    (held-out mit_route_01). The leg begun is the reference, slack from the first knot."""
+    ref, modes, times = _pull_reposition_pull()
+    l0 = PARAMS.leash_length
+    fast = FastLocalPlanner(PARAMS, CFG, SAFE)
+    fast._along(np.array([2.9, 4.0, 0.0, 0.0, l0]), ref, modes, times)  # the pull's end reached
+    person_x = 2.9 - l0  # the person stands where the pull left them
+    q = np.array([2.75, 4.0, 0.0, 0.0, 2.75 - person_x])  # 0.15 m back toward them, slack
+    along, knot_modes = fast._along(q, ref, modes, times)
+    assert (knot_modes == SLACK).all()
+    assert along[1, 1] > 4.05  # on the swing north round the person, not back east on the pull
+
+
 def test_the_persons_clearance_grows_over_the_horizon_but_only_the_margin_rejects():
     # A pull along a wall with the person 0.075 m clear beyond their radius: more than the
     # margin d (0.05) but less than d plus the growth at the horizon's end (0.13). The plan is
