@@ -33,7 +33,7 @@ import yaml
 
 from apps.bus_claim import claim_bus
 from apps.processes import PROCESSES, ROBOT_CHANNELS, LaunchOptions
-from apps.supervisor import Supervisor, raise_stack_priority
+from apps.supervisor import Supervisor, raise_stack_priority, reserve_cpu
 from apps.view import keep_view_open, start_view_process, stop_view_process
 from domain.config import load_yaml
 from domain.gamepad import velocity_to_gamepad
@@ -290,7 +290,8 @@ def main(argv: Sequence[str] | None) -> int:
         return opts
 
     raise_stack_priority()  # the children inherit it
-    supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event)
+    own_cpu = reserve_cpu()  # and the launcher's CPUs, which no longer include this one
+    supervisor = Supervisor(run_dir, opts_for_restart, on_event=_print_event, own_cpu=own_cpu)
     view = None  # (process, page URL): not a child of the stack, which never waits for it
     try:
         if args.view:

@@ -33,6 +33,7 @@ class ProcessSpec:
     #: It publishes `status_<name>` (its hang is a silent heartbeat); else the logger's file.
     heartbeat: bool = True
     realtime_priority: int = 0  # see domain.stack.StackProcess
+    own_cpu: bool = False  # see domain.stack.StackProcess
     #: Wait this long before stopping it, so it still hears the others' last messages [s].
     drain_s: float = 0.0
 
@@ -78,7 +79,9 @@ def _spec(p: StackProcess) -> ProcessSpec:
         argv, should_run = _driver(p), _configured(p.name)
     else:
         argv, should_run = _node(p), _simulated if p.kind == SIM else _always
-    return ProcessSpec(p.name, argv, should_run, p.restartable, True, p.realtime_priority)
+    return ProcessSpec(
+        p.name, argv, should_run, p.restartable, True, p.realtime_priority, p.own_cpu
+    )
 
 
 #: Start order matters: the logger first (no message is lost), the sim (or, on the real robot,

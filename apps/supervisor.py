@@ -78,12 +78,17 @@ class Supervisor:
     children: dict[str, Child] = field(default_factory=dict)
     events: list[dict] = field(default_factory=list)
     gave_up: str = ""  # the reason the mission cannot go on, once a process gave up
+    own_cpu: int | None = None  # the CPU kept for the processes that want one (`reserve_cpu`)
     _t0: float = field(default_factory=time.monotonic)
 
     # --- starting and stopping ---------------------------------------------------------------
     def start(self, spec: ProcessSpec, opts: LaunchOptions) -> None:
-        self.children[spec.name] = Child(spec, opts, _popen(spec, opts, self.run_dir, 0), _now())
+        proc = _popen(spec, opts, self.run_dir, 0, self._cpu(spec))
+        self.children[spec.name] = Child(spec, opts, proc, _now())
         self.children[spec.name].log_grew = _now()
+
+    def _cpu(self, spec: ProcessSpec) -> int | None:
+        return self.own_cpu if spec.own_cpu else None
 
     def stop_all(self) -> None:
         """In reverse start order (control first, the logger last, so nothing is lost)."""
@@ -173,7 +178,7 @@ class Supervisor:
         n = child.restarts + 1
         _close_stat(child)
         opts = self.opts_for_restart(child.spec.name, n)
-        child.proc = _popen(child.spec, opts, self.run_dir, n)
+        child.proc = _popen(child.spec, opts, self.run_dir, n, self._cpu(child.spec))
         child.opts, child.restarts, child.started = opts, n, now
         child.heartbeat, child.heartbeat_state, child.restart_at = None, -1, None
         child.log_size, child.log_grew = -1, now
@@ -257,9 +262,20 @@ def raise_stack_priority() -> int:
     return os.getpriority(os.PRIO_PROCESS, 0)
 
 
-def child_setup(priority: int) -> Callable[[], None]:
-    """In the child before exec: die with the launcher, and ask for SCHED_FIFO if wanted (without
-    the privilege it keeps normal scheduling)."""
+def reserve_cpu() -> int | None:
+    """Keep the last CPU this launcher may run on for the processes that want one of their own
+    (`own_cpu`), and move the launcher, and so every other child it starts, to the others.
+    None, and nothing changes, where it may run on one CPU only."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return None
+    os.sched_setaffinity(0, cpus[:-1])
+    return cpus[-1]
+
+
+def child_setup(priority: int, cpu: int | None = None) -> Callable[[], None]:
+    """In the child before exec: die with the launcher, ask for SCHED_FIFO if wanted (without
+    the privilege it keeps normal scheduling) and move to its own `cpu` if one is given."""
     parent = os.getpid()
 
     def apply() -> None:
@@ -270,6 +286,8 @@ def child_setup(priority: int) -> Callable[[], None]:
         if priority > 0:
             with contextlib.suppress(OSError):  # PermissionError included
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
 
     return apply
 
@@ -287,7 +305,9 @@ def _last_line(path: Path) -> str:
     return lines[-1] if lines else "exited with code 2 (no output)"
 
 
-def _popen(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int) -> subprocess.Popen:
+def _popen(
+    spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int, cpu: int | None
+) -> subprocess.Popen:
     out = open(_log_path(run_dir, spec.name, restart), "wb")  # noqa: SIM115  (closed with it)
     return subprocess.Popen(
         spec.argv(opts),
@@ -295,6 +315,6 @@ def _popen(spec: ProcessSpec, opts: LaunchOptions, run_dir: Path, restart: int) 
         stderr=subprocess.STDOUT,
         stdin=subprocess.DEVNULL,
         start_new_session=True,  # a terminal Ctrl-C reaches the launcher only
-        preexec_fn=child_setup(spec.realtime_priority),
+        preexec_fn=child_setup(spec.realtime_priority, cpu),
         env={**os.environ, **SINGLE_THREADED},
     )

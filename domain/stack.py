@@ -39,6 +39,10 @@ class StackProcess:
     #: tick meets its 2 ms p99 jitter target on a loaded 2-core machine only with it; planning,
     #: below control, so that the sim's and perception's work does not stretch its solves.
     realtime_priority: int = 0
+    #: Runs on a CPU of its own where the machine has two or more, the other processes on the
+    #: rest (`apps.supervisor.reserve_cpu`): the planner's solves then keep their caches warm
+    #: between plans and are not preempted by the sim's and perception's bursts.
+    own_cpu: bool = False
 
 
 #: In this order: the lockstep runtime steps the nodes so (sim first, so its sensors of an
@@ -49,7 +53,7 @@ STACK: tuple[StackProcess, ...] = (
     StackProcess("perception", NODE, "apps.perception", "perception.node:PerceptionNode",
                  "perception.config:PerceptionConfig"),
     StackProcess("planning", NODE, "apps.planning", "planning.node:PlanningNode",
-                 "planning.config:PlanningConfig", realtime_priority=10),
+                 "planning.config:PlanningConfig", realtime_priority=10, own_cpu=True),
     StackProcess("control", NODE, "apps.control", "control.node:ControlNode",
                  "control.config:ControlConfig", realtime_priority=20),
     StackProcess("launcher", LAUNCHER, "apps.launch"),

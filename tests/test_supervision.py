@@ -4,6 +4,7 @@ stack per LCM URL, run folders, log parts, and the goal sent once."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -128,6 +129,38 @@ def test_children_die_with_the_launcher(tmp_path):
         time.sleep(0.05)
     alive = Path(f"/proc/{child_pid}").exists()
     assert not alive or Path(f"/proc/{child_pid}/stat").read_text().split()[2] == "Z"
+
+
+def test_the_planner_gets_a_cpu_of_its_own_and_the_others_the_rest(tmp_path):
+    """In a launcher (a child of the test: the placement changes its own CPUs), a process that
+    asks for its own CPU runs on the reserved one alone, every other on the rest; a restarted
+    one goes back there."""
+    script = (
+        "import dataclasses, os\n"
+        "from apps.supervisor import Supervisor, reserve_cpu\n"
+        "from tests.test_supervision import SLEEPER, OPTS\n"
+        "cpu = reserve_cpu()\n"
+        f"s = Supervisor(__import__('pathlib').Path({str(tmp_path)!r}), lambda n, k: OPTS,"
+        " own_cpu=cpu)\n"
+        "s.start(dataclasses.replace(SLEEPER, own_cpu=True), OPTS)\n"
+        "s.start(dataclasses.replace(SLEEPER, name='sim'), OPTS)\n"
+        "p = s.children['planning'].proc\n"
+        "p.kill(); p.wait(); s._restart(s.children['planning'], 0.0)\n"
+        "print(cpu, *(sorted(os.sched_getaffinity(c.proc.pid)) for c in s.children.values()),"
+        " sorted(os.sched_getaffinity(0)))\n"
+        "s.stop_all()\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=30
+    )
+    assert out.returncode == 0, out.stderr
+    placed = out.stdout.strip().splitlines()[-1]  # after the restart's event line
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        assert placed.split()[0] == "None"  # one CPU: nothing is placed
+        return
+    own, rest = str(cpus[-1]), str(cpus[:-1])
+    assert placed == f"{own} [{own}] {rest} {rest}"
 
 
 def _heartbeats(url: str, name: str, stop: threading.Event) -> None:
