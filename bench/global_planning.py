@@ -90,7 +90,7 @@ def building_queries(map_path: Path, base: Query, pad: float) -> list[Query]:
     m, cfg = base.scenario.model, GlobalPlannerConfig(planner="lattice")
     fp = Footprint(grid, m, cfg.margin, cfg.leash_clearance)
     px, py = base.scenario.person_start_xy()
-    wave = PersonReach(grid, grid.blocked_distance, fp.person_threshold, (px, py), 0.1)
+    wave = PersonReach(grid, fp.person_grid, fp.person_threshold, (px, py), 0.1)
     rows, cols = np.indices(wave.distance_grid.shape)
     cx, cy = wave.cell_center(rows, cols)
     roomy = grid.distance_at(cx, cy, blocked=True) >= FAR_CLEARANCE

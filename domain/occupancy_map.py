@@ -98,11 +98,25 @@ class OccupancyGrid:
     @cached_property
     def blocked_distance(self) -> np.ndarray:
         """As `distance`, but unknown cells count as obstacles (what planners must avoid)."""
-        blocked = self.occupied | self.unknown
-        if not blocked.any():
-            return self.distance
-        edt = ndimage.distance_transform_edt(~blocked) * self.resolution
-        return np.where(blocked, 0.0, np.maximum(edt - 0.5 * self.resolution, 0.0))
+        return self.blocked_distance_refined(1)
+
+    def blocked_distance_refined(self, k: int) -> np.ndarray:
+        """`blocked_distance` on cells k times finer (each cell split k x k; fine cell (i, j)
+        lies in cell (i // k, j // k)), memoised per k: a look-up at the nearest fine cell is
+        within res / (k sqrt 2) of its query point instead of res / sqrt 2."""
+        memo = self.__dict__.setdefault("_blocked_distance_refined", {})
+        if k not in memo:
+            blocked = self.occupied | self.unknown
+            if k > 1:
+                blocked = np.kron(blocked, np.ones((k, k), dtype=bool))
+            if not blocked.any():
+                diagonal = math.hypot(self.width, self.height) * self.resolution
+                memo[k] = np.full(blocked.shape, diagonal)
+            else:
+                res = self.resolution / k
+                edt = ndimage.distance_transform_edt(~blocked) * res
+                memo[k] = np.where(blocked, 0.0, np.maximum(edt - 0.5 * res, 0.0))
+        return memo[k]
 
     def distance_at(self, x: np.ndarray | float, y: np.ndarray | float, *, blocked: bool = False):
         """Distance [m] to the nearest obstacle at world points (nearest cell); 0 off the map

@@ -52,7 +52,7 @@ from domain.model import SLACK, TAUT, ModelParams, Q, person_position
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from lcmtypes.global_path_lcmt import global_path_lcmt
-from planning.footprint import Footprint, person_field
+from planning.footprint import Footprint
 from planning.goal_config import FinalConfig, resolve_goal
 from planning.lattice_planner import LatticeSearch, SearchResult
 from planning.ompl_planner import LOCKSTEP_TIME_LIMIT, ompl_search
@@ -108,6 +108,10 @@ class GlobalPlannerConfig:
     primitive_length: float = 0.5  # the person's path per taut primitive [m]
     heuristic_weight: float = 1.3  # >1 trades the cost bound for speed [-]
     shot_range: float = 4.0  # Dubins shots to the goal from this close [m]
+    # When the lattice is cut short by its budget or exhausted (beyond a pinch), a second
+    # search also leaps this far along the person's shortest walk (Dubins, to the lattice
+    # heading nearest the chord), longest first; () for no second search [m]
+    leap_lengths: tuple[float, ...] = (3.0, 1.5)
     reach_resolution: float = 0.1  # cell of the person's 2-D Dijkstra [m]
     # A lattice exhausted within `pinch_states` states is a pinch: the pair stands where few
     # motions are clear (mid-mission, in a door at an angle: 3-7 states). The robot may first
@@ -135,6 +139,8 @@ class GlobalPlannerConfig:
             raise ValueError("need heading_bins >= 8, max_expansions >= 1, heuristic_weight >= 1")
         if self.reach_resolution <= 0.0 or self.shot_range < 0.0:
             raise ValueError("reach_resolution must be > 0 and shot_range >= 0")
+        if any(length <= 0.0 for length in self.leap_lengths):
+            raise ValueError("leap_lengths must be > 0")
 
 
 @dataclass(frozen=True)
@@ -444,7 +450,7 @@ def plan_global(
         return failed(STATUS_GOAL_IN_COLLISION, final, name, t0)
     reach = PersonReach(
         grid,
-        person_field(grid, avoid),
+        fp.person_grid,
         fp.person_threshold,
         final.person,
         cfg.reach_resolution,
@@ -470,6 +476,14 @@ def plan_global(
             )
         )
         result = search.run(deadline)
+        failed_far = not result.exhausted or result.expansions > cfg.pinch_states
+        if result.samples is None and failed_far and resume is None and cfg.leap_lengths:
+            # Cut short or exhausted (not pinched): once more from the start, leaping along the
+            # person's walk where walls hem the lattice in; the search resumed from now on.
+            search = LatticeSearch(
+                motions, params, cfg, reach, final, goal.tolerance, q_start, (px, py), leaps=True
+            )
+            result = search.run(deadline)
     else:
         limit = cfg.time_limit if realtime else max(cfg.time_limit, LOCKSTEP_TIME_LIMIT)
         start = (px, py, psi, float(q_start[4]))

@@ -13,7 +13,13 @@ psi = psi_start + k * dpsi on `heading_bins` headings; states are merged in bins
 - from a slack start, the robot's walk out to the leash length at any heading;
 - to the goal: a Dubins shot of the taut person (checked like every edge) from any state
   within `shot_range`, the arrival of a state in the goal region, or a last slack
-  repositioning to the final configuration (`planning.goal_config`).
+  repositioning to the final configuration (`planning.goal_config`);
+- in a search with `leaps` (the planner's second one, when the lattice alone was cut short by
+  its budget or exhausted beyond a pinch), from states hemmed in by walls, away from the
+  goal: Dubins leaps of the taut person `leap_lengths` along its shortest walk, to the
+  lattice heading nearest the leap's chord, so that a corridor between two lattice headings
+  is passed whatever the start's heading (held-out mit_route_04: a 12 m corridor at ~48 deg,
+  passed or not within the budget as the start moved by a millimetre).
 The cost is therefore the pair's time to goal. The heuristic is the person's walking distance
 to the goal over the inflated map (`planning.person_reach`, a 2-D Dijkstra) at the comfortable
 speed: a lower bound, so with `heuristic_weight` 1 the route found is the cheapest on the
@@ -52,7 +58,7 @@ CLOCK_EVERY = 64  # expansions between two reads of the clock in real-time mode 
 SHORTCUT_TRIES = 8  # Dubins shortcuts tried from each state of the path [-]
 
 # Edge kinds, as stored with each search state.
-_START, _TAUT, _REPOSITION, _SHOT, _FINAL, _BUNDLE = range(6)
+_START, _TAUT, _REPOSITION, _SHOT, _FINAL, _BUNDLE, _LEAP = range(7)
 
 
 @dataclass(frozen=True)
@@ -84,8 +90,11 @@ class LatticeSearch:
         tolerance: float,
         q_start: np.ndarray,
         person_start: tuple[float, float],
+        *,
+        leaps: bool = False,
     ) -> None:
         self.m = motions
+        self.leaps = leaps and bool(cfg.leap_lengths)
         self.fp = motions.fp
         self.cfg = cfg
         self.reach = reach
@@ -187,6 +196,7 @@ class LatticeSearch:
         self.heap: list[tuple] = []
         self.closed: set[tuple[int, int, int]] = set()
         self.shot_tried: set[tuple[int, int, int]] = set()
+        self.leap_tried: set[tuple[int, int, int]] = set()
         self.best_shot: tuple[float, int] | None = None
         self.expansions = 0
         if self.q_start[4] >= self.l0 - 1e-6:
@@ -205,6 +215,7 @@ class LatticeSearch:
         can be resumed until it finds a route or is exhausted."""
         cfg, final = self.cfg, self.final
         states, heap, closed, shot_tried = self.states, self.heap, self.closed, self.shot_tried
+        leap_tried = self.leap_tried
         budget = self.expansions + cfg.max_expansions
         out_of_budget = False
         while heap:
@@ -267,7 +278,15 @@ class LatticeSearch:
                     self.push(heap, cost, (*target[:2], k, index, _SHOT, target), h=0.0)
                     if self.best_shot is None or cost < self.best_shot[0]:
                         self.best_shot = (cost, index)
-            self.expand(heap, closed, g, px, py, k, psi, index)
+            else:
+                shot = None
+            hemmed = self.expand(heap, closed, g, px, py, k, psi, index)
+            if self.leaps and hemmed and shot is None and shot_key not in leap_tried:
+                leap_tried.add(shot_key)
+                leap = self.leap(px, py, psi)
+                if leap is not None:
+                    length, x, y, k1 = leap
+                    self.push(heap, g + length * self.inv_speed, (x, y, k1, index, _LEAP, None))
         expansions = self.expansions
         if self.best_shot is not None:
             # Out of budget with a route to the goal in hand: the best one found.
@@ -330,14 +349,18 @@ class LatticeSearch:
             return walk * self.weight
         return None
 
-    def expand(self, heap, closed, g, px, py, k, psi, index) -> None:
+    def expand(self, heap, closed, g, px, py, k, psi, index) -> bool:
+        """Push the state's taut primitives and its repositionings; True when a primitive
+        ends in a wall (the state is hemmed in: a leap may pass where they cannot)."""
         cfg = self.cfg
+        hemmed = False
         ends_clear, floor, c, n = self.fp.ends_clear, math.floor, cfg.cell_size, self.n_bins
         far_heuristic, heappush, tie = self.far_heuristic, heapq.heappush, self.tie
         for j, turn, dx, dy, rx, ry, cost in self.primitive_ends[k % n]:
             x, y = px + dx, py + dy
             # Ends in a wall are dropped at once; the edge itself is traced when taken.
             if not ends_clear(x, y, px + rx, py + ry):
+                hemmed = True
                 continue
             if (floor(x / c), floor(y / c), (k + turn) % n) not in closed:  # self.key inlined
                 # self.push inlined
@@ -348,11 +371,12 @@ class LatticeSearch:
                     entry = (x, y, k + turn, index, _TAUT, j)
                     heappush(heap, (g + cost + h, next(tie), g + cost, entry))
         if cfg.taut_only:
-            return
+            return hemmed
         # The repositionings all keep the person (and so h) where it is: one entry, at the
         # cheapest one's cost, stands for them until it is taken (most never are).
         cheapest = self.reposition_cost(psi, self.psi(k + self.reposition_turns[0]))
         self.push(heap, g + cheapest, (px, py, k, index, _BUNDLE, None))
+        return hemmed
 
     def reposition_cost(self, psi0: float, psi1: float) -> float:
         chord = 2.0 * self.l0 * abs(math.sin(0.5 * (psi1 - psi0)))
@@ -374,7 +398,7 @@ class LatticeSearch:
         """(the entry, the cost it has beyond what was pushed) when its edge is clear, None
         when blocked. A repositioning's entry gains its corners (tucked in: dearer)."""
         px, py, k, parent, kind, data = entry
-        if kind in (_START, _SHOT):
+        if kind in (_START, _SHOT, _LEAP):  # shots and leaps are checked when pushed
             return entry, 0.0
         if kind == _TAUT:
             ppx, ppy, pk = states[parent][:3]
@@ -426,6 +450,27 @@ class LatticeSearch:
             return None
         return self.m.dubins_length(a, b), target
 
+    def leap(self, px: float, py: float, psi: float) -> tuple[float, float, float, int] | None:
+        """(person path length, x, y, heading bin) of the longest clear Dubins leap of the
+        taut person along its shortest walk, ending on the lattice heading nearest the leap's
+        chord; None when every one is blocked (or cuts a corner), and within the shot range
+        of the goal, where shots and the lattice's own arrivals end the route."""
+        gx, gy = self.final.person
+        if abs(gx - px) + abs(gy - py) <= self.cfg.shot_range:
+            return None
+        for walk in self.cfg.leap_lengths:
+            target = self.reach.ahead(px, py, walk)
+            if target is None:
+                return None
+            x, y = target
+            if math.hypot(x - px, y - py) < 0.5 * walk:
+                continue  # the walk turns back on itself: round a corner, not along it
+            k1 = round((math.atan2(y - py, x - px) - self.psi0) / self.dpsi)
+            a, b = (px, py, psi, self.l0), (x, y, self.psi(k1), self.l0)
+            if self.m.dubins_clear(a, b):
+                return self.m.dubins_length(a, b), x, y, k1
+        return None
+
     # --- the path ---------------------------------------------------------------------------
     def pose(self, state: tuple) -> tuple[float, float, float]:
         """(x_h, y_h, psi) of a search state."""
@@ -438,7 +483,7 @@ class LatticeSearch:
         arcs become straight lines and full turns, never longer (a Dubins curve is the
         shortest path of the taut person between two poses)."""
         poses = [self.pose(c) for c in chain]
-        taut = [c[4] in (_TAUT, _SHOT) for c in chain]
+        taut = [c[4] in (_TAUT, _SHOT, _LEAP) for c in chain]
         out = []
         i = 0
         while i < len(chain) - 1:
@@ -451,7 +496,7 @@ class LatticeSearch:
                     if far > i + 1 and self.m.dubins_clear((*poses[i], self.l0), poses[far]):
                         j = far
                         break
-            if j > i + 1 or chain[j][4] == _SHOT:
+            if j > i + 1 or chain[j][4] in (_SHOT, _LEAP):
                 shot = (*poses[j][:2], chain[j][2], i, _SHOT, poses[j])
                 out.append((poses[i], poses[j], shot))
             else:

@@ -43,6 +43,7 @@ def _moves() -> list[tuple[int, int, list[tuple[int, int]]]]:
 
 
 _MOVES = _moves()
+_STEPS = [(dr, dc, crossed, math.hypot(dr, dc)) for dr, dc, crossed in _MOVES]
 
 
 class PersonReach:
@@ -51,15 +52,18 @@ class PersonReach:
     def __init__(
         self,
         grid: OccupancyGrid,
-        person_field: np.ndarray,  # (H, W) clearance of the person's centre [m] (with avoids)
+        # (H s, W s) clearance of the person's centre [m] (with avoids) on the grid's cells
+        # split s x s (a Footprint's `person_grid`)
+        person_field: np.ndarray,
         threshold: float,  # the clearance the person's centre needs [m]
         goal: tuple[float, float],  # [m]
         resolution: float,  # coarse cell size [m]
     ) -> None:
-        k = max(1, round(resolution / grid.resolution))
-        self._cell = k * grid.resolution
+        field_cell = grid.resolution * grid.height / person_field.shape[0]
+        k = max(1, round(resolution / field_cell))
+        self._cell = k * field_cell
         self._ox, self._oy = grid.origin
-        h, w = grid.height, grid.width
+        h, w = person_field.shape
         hc, wc = -(-h // k), -(-w // k)
         padded = np.zeros((hc * k, wc * k), dtype=bool)
         padded[:h, :w] = person_field >= threshold
@@ -71,6 +75,7 @@ class PersonReach:
             dist[free] = _walk(free, self._cell, goal_cell)
         self.distance_grid = dist
         self._flat: list[float] = dist.ravel().tolist()
+        self._ahead: dict[tuple[int, float], tuple[float, float]] = {}
 
     def cell(self, x: float, y: float) -> tuple[int, int] | None:
         """(row, col) of the coarse cell at a world point, None off the map."""
@@ -83,6 +88,42 @@ class PersonReach:
     def cell_center(self, row: int, col: int) -> tuple[float, float]:
         """The world point at the centre of a coarse cell."""
         return self._ox + (col + 0.5) * self._cell, self._oy + (row + 0.5) * self._cell
+
+    def ahead(self, x: float, y: float, walk: float) -> tuple[float, float] | None:
+        """The centre of the coarse cell the person's shortest walk from (x, y) to the goal
+        reaches after `walk` [m] (the goal's cell when that is nearer), None where there is
+        no walk. Each step goes to the neighbour the Dijkstra reached this cell from."""
+        cell = self.cell(x, y)
+        if cell is None:
+            return None
+        wc, flat = self._wc, self._flat
+        index = cell[0] * wc + cell[1]
+        left = flat[index]
+        if left == math.inf:
+            return None
+        key = (index, walk)
+        if key not in self._ahead:
+            stop = max(0.0, left - walk)
+            row, col = cell
+            while flat[row * wc + col] > stop + 1e-9:
+                row, col = self._predecessor(row, col)
+            self._ahead[key] = self.cell_center(row, col)
+        return self._ahead[key]
+
+    def _predecessor(self, row: int, col: int) -> tuple[int, int]:
+        """The neighbour on the shortest walk from (row, col) to the goal."""
+        wc, hc, flat = self._wc, self._hc, self._flat
+        best, out = math.inf, (row, col)
+        for dr, dc, crossed, length in _STEPS:
+            r, c = row + dr, col + dc
+            if not (0 <= r < hc and 0 <= c < wc):
+                continue
+            if any(flat[(row + a) * wc + col + b] == math.inf for a, b in crossed):
+                continue
+            d = flat[r * wc + c] + length * self._cell
+            if d < best:
+                best, out = d, (r, c)
+        return out
 
     def distance(self, x: float, y: float) -> float:
         """The person's walking distance from (x, y) to the goal [m]; inf if it cannot."""

@@ -137,7 +137,7 @@ def _draw_one(grid, fp, params, rng, roomy, min_m, max_m, clearance):
     None."""
     row, col = roomy[rng.integers(len(roomy))]
     goal = tuple(round(float(v), 2) for v in grid.cell_center(int(row), int(col)))
-    reach = PersonReach(grid, grid.blocked_distance, fp.person_threshold, goal, 0.1)
+    reach = PersonReach(grid, fp.person_grid, fp.person_threshold, goal, 0.1)
     # Starts: the walk's coarse cells at the asked distance whose centre is roomy.
     rows, cols = np.indices(reach.distance_grid.shape)
     cx, cy = reach.cell_center(rows, cols)

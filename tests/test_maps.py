@@ -51,6 +51,19 @@ def test_distance_field_matches_hand_computed_values():
     assert m.distance[26, 6] > 0.1 and m.blocked_distance[26, 6] == pytest.approx(0.15)
 
 
+def test_the_refined_field_is_the_same_distance_on_cells_split_in_two():
+    m = _box()
+    assert m.blocked_distance_refined(1) is m.blocked_distance
+    fine = m.blocked_distance_refined(2)
+    assert fine.shape == (60, 80) and m.blocked_distance_refined(2) is fine  # memoised
+    # fine cell (row 20, col 30): centre (0.525, 3.025), in line with the pillar face x = 1.0
+    assert fine[20, 30] == pytest.approx(0.475)
+    # fine cell (52, 13): centre (-0.325, 4.625), beside the unknown patch (cells 25..27, 2..4:
+    # y 4.5..4.8, x -0.8..-0.5): 0.175 m from its right face
+    assert fine[52, 13] == pytest.approx(0.175)
+    assert fine[0, 0] == 0.0 and fine[1, 1] == 0.0  # the wall cell (0, 0) split in four
+
+
 def test_ray_casts_match_geometry():
     m = _box()
     x, y = 0.0, 3.1  # in line with the pillar (y 3.0..3.2)

@@ -117,7 +117,7 @@ def test_random_routes_are_valid_walkable_and_repeat_for_a_seed(tmp_path):
         for x, y in ((px, py), (s.start.x, s.start.y), (s.goal.x, s.goal.y)):
             assert grid.distance_at(x, y, blocked=True) >= 0.6 - 1e-9
         fp = Footprint(grid, s.model, cfg.margin, cfg.leash_clearance)
-        reach = PersonReach(grid, grid.blocked_distance, fp.person_threshold,
+        reach = PersonReach(grid, fp.person_grid, fp.person_threshold,
                             (s.goal.x, s.goal.y), 0.1)  # fmt: skip
         assert 8.0 <= reach.distance(px, py) <= 15.0
 

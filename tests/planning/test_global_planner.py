@@ -334,10 +334,12 @@ def test_ompl_option_repeats_its_path_after_other_plans():
 def test_a_search_resumed_in_pieces_finds_the_path_of_one_search():
     # The open list is kept when the budget cuts a search short: resumed with budgets of 500
     # expansions, the lattice search is the one it would have been with one large budget.
+    # The lattice alone: with leaps, a first piece cut short starts the second, leaping search.
     scenario, grid = load("paper_doorway")
     q0, goal = scenario.initial_q(), person_goal(scenario)
-    whole = plan_global(grid, q0, goal, MODEL, CONFIG, leash_stiffness=450.0)
-    piece = dataclasses.replace(CONFIG, max_expansions=500)
+    lattice = dataclasses.replace(CONFIG, leap_lengths=())
+    whole = plan_global(grid, q0, goal, MODEL, lattice, leash_stiffness=450.0)
+    piece = dataclasses.replace(lattice, max_expansions=500)
     path = plan_global(grid, q0, goal, MODEL, piece, leash_stiffness=450.0)
     pieces = 1
     while path.search is not None:
@@ -347,6 +349,34 @@ def test_a_search_resumed_in_pieces_finds_the_path_of_one_search():
     assert pieces >= 3 and path.ok
     np.testing.assert_array_equal(path.waypoints, whole.waypoints)
     assert path.cost == whole.cost
+
+
+def slanted_corridor(width: float, degrees: float) -> OccupancyGrid:
+    """A 3.2 m square room round (2, 2), and from it a corridor `width` wide and 14 m long
+    at `degrees` from the x axis."""
+    res, n = 0.05, 360
+    ys, xs = (np.mgrid[0:n, 0:n] + 0.5) * res
+    a = math.radians(degrees)
+    along = (xs - 2.0) * math.cos(a) + (ys - 2.0) * math.sin(a)
+    across = -(xs - 2.0) * math.sin(a) + (ys - 2.0) * math.cos(a)
+    free = (np.abs(across) < width / 2) & (along > -1.5) & (along < 14.0)
+    free |= (np.abs(xs - 2.0) < 1.6) & (np.abs(ys - 2.0) < 1.6)
+    return OccupancyGrid(~free, res, (0.0, 0.0), name="slanted_corridor")
+
+
+@pytest.mark.parametrize("degrees", [41.0, 44.0])
+def test_a_corridor_between_two_lattice_headings_is_passed_by_leaps(degrees):
+    # 0.8 m wide, slanted between the lattice's headings (7.5 deg apart from the start's):
+    # the lattice alone is exhausted at its mouth; leaping along the person's walk, the
+    # second search passes it.
+    grid = slanted_corridor(0.8, degrees)
+    q0 = np.array([2.6, 2.0, 0.0, 0.0, 1.2])  # in the room, facing along x
+    a = math.radians(degrees)
+    goal = PersonGoal(2.0 + 12.5 * math.cos(a), 2.0 + 12.5 * math.sin(a), 0.5, None)
+    alone = plan_global(grid, q0, goal, MODEL, dataclasses.replace(CONFIG, leap_lengths=()))
+    assert alone.status == STATUS_UNREACHABLE and alone.exhausted
+    path = plan_global(grid, q0, goal, MODEL, CONFIG)
+    check_path(grid, path, q0, goal)  # clear, consistent with domain.model, timed
 
 
 def test_swapped_order_in_a_dead_end_is_unreachable_within_the_budget():
