@@ -59,9 +59,13 @@ class ObstacleConfig:
     # touched a 0.5 m object the plans passed with no margin left) [-]
     knot_nearest: bool = True
     # The person's clearance grows over the horizon by up to this much at its end (linear in
-    # the knot's time): a person's position is known now and less sure later (the default sim
-    # person is 3-7 cm off the prediction 1 s ahead). Only d counts for rejecting a plan [m]
-    person_growth: float = 0.08
+    # the knot's time): a person's position is known now and less sure later (the sim's
+    # profiles are 0.15-0.18 m off the prediction 1 s ahead). Only d counts for rejecting a
+    # plan [m]
+    person_growth: float = 0.16
+    # Penalty on the person's slack within its growth (per metre, per knot): below `penalty`,
+    # so that a passage narrower than the grown person costs progress, not a standstill [1/m]
+    growth_penalty: float = 50.0
     # Exact penalty on the soft constraints' slack (per metre, per knot): far above the
     # constraints' multipliers, so no slack is used while a clear plan exists; a plan using
     # more slack than `margin` touches an obstacle and is rejected [1/m]

@@ -69,6 +69,25 @@ def _field_list(grid: OccupancyGrid, k: int) -> list[float]:
     return memo[k]
 
 
+def _person_field_list(
+    grid: OccupancyGrid, avoid: tuple[tuple[float, float, float], ...], k: int
+) -> tuple[np.ndarray, list[float]]:
+    """`person_field` and its flattened list, memoised on the grid for the last few avoided
+    sets: one plan builds up to three Footprints with the same discs (the relaxed start's
+    among them), and a building's fine field takes tens of ms to redo."""
+    if not avoid:
+        return grid.blocked_distance_refined(k), _field_list(grid, k)
+    memo = grid.__dict__.setdefault("_footprint_person_fields", {})
+    key = (k, avoid)
+    if key not in memo:
+        if len(memo) >= 4:
+            memo.pop(next(iter(memo)))
+        field = person_field(grid, avoid, k)
+        field.setflags(write=False)
+        memo[key] = (field, field.ravel().tolist())
+    return memo[key]
+
+
 class Footprint:
     """Clearance tests for the robot disk, the person disk and the leash segment; the person
     also keeps out of the `avoid` discs (x, y, radius) of its centre."""
@@ -86,8 +105,7 @@ class Footprint:
         self._field = _field_list(grid, k)
         # (H k, W k) the person's field the look-ups read [m]: the person's 2-D walk is
         # planned on the same (planning.person_reach).
-        self.person_grid = person_field(grid, avoid, k)
-        self._person_field = self.person_grid.ravel().tolist() if avoid else self._field
+        self.person_grid, self._person_field = _person_field_list(grid, tuple(avoid), k)
         self._width, self._height = grid.width * k, grid.height * k
         self._ox, self._oy = grid.origin
         self._inv_res = 1.0 / cell

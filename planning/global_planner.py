@@ -420,7 +420,10 @@ def plan_global(
         if relaxed is None:
             return failed(STATUS_START_INVALID, problem, name, t0)
         fp = relaxed
-    if q_start[4] > params.leash_length + 1e-6 or q_start[4] < params.min_leash - 1e-6:
+    # Nearer than min_leash is a start like any slack one (tracking error at the end of a walk
+    # round the person, or a person who stepped up): its walks out keep from coming nearer
+    # still (`PairMotions.robot_move_clear`).
+    if not 0.0 < q_start[4] <= params.leash_length + 1e-6:
         return failed(STATUS_START_INVALID, f"start leash length {q_start[4]:.2f} m", name, t0)
     if cfg.taut_only and q_start[4] < params.leash_length - 1e-6:
         # A rigid guide first takes up the slack: the robot walks away from the standing

@@ -9,7 +9,9 @@ knot's mode s_k), the tension band F_MSE(q_k, u_k) -/+ sigma on taut knots and F
 ones, the guards (taut knots: l = l0, the robot not moving toward the person, F >= F_bar),
 state and input bounds, input-rate bounds equal to control's acceleration limiter (from the
 input the robot executes now), and ||x - x_obs|| + e >= d + r + r_obs for robot and person
-against the nearest map obstacles (`planning.obstacles`), e >= 0 an exactly penalised slack.
+against the nearest map obstacles (`planning.obstacles`), e >= 0 an exactly penalised slack;
+the person's r grows over the horizon by g_k, and the share of it given up costs less
+(`slack_cost`).
 
 Choices, and why:
 - The reference is the global plan's time parameterisation (`GlobalPath.times`; without it,
@@ -118,7 +120,7 @@ class Layout:
     free_time: bool
     Q, F_PREV, U_PREV, U, F, E = 0, 5, 6, 9, 12, 13  # offsets within a stage
     NZ = 9  # stage state z_k
-    NE = 2  # obstacle slacks (robot, person)
+    NE = 3  # obstacle slacks (robot, person, share of the person's growth given up)
 
     @property
     def stage(self) -> int:
@@ -197,6 +199,15 @@ def person_growth(cfg: LocalMpcConfig, k: int) -> float:
     return cfg.obstacles.person_growth * k / cfg.knots
 
 
+def slack_cost(cfg: LocalMpcConfig, e: ca.SX, k: int) -> ca.SX:
+    """Knot k's obstacle slacks' cost: the exact penalty on intruding on the margin d (robot
+    e_0, person e_1), a lighter one on the share e_2 in [0, 1] of the person's growth given
+    up: the growth keeps an uncertain person off walls where there is room, and a passage
+    narrower than the grown person is walked, not stood before."""
+    obs = cfg.obstacles
+    return obs.penalty * (e[0] + e[1]) + obs.growth_penalty * person_growth(cfg, k) * e[2]
+
+
 def build_nlp(
     params: ModelParams,
     cfg: LocalMpcConfig,
@@ -254,10 +265,11 @@ def build_nlp(
 
     def obstacle_rows(q: ca.SX, e: ca.SX, k: int) -> list[ca.SX]:
         xh = f_person(q)
+        grown = person_growth(cfg, k)
         rows = []
         for obs, near, pos, radius, slack in (
             (p_obs_r, p_near_r, q[:2], params.robot_radius, e[0]),
-            (p_obs_h, p_near_h, xh, params.person_radius + person_growth(cfg, k), e[1]),
+            (p_obs_h, p_near_h, xh, params.person_radius + grown, e[1] + grown * e[2]),
         ):
             circles = [obs[:, j] for j in range(k_obs)] + ([near[:, k - 1]] if n_near else [])
             for c in circles:
@@ -322,9 +334,9 @@ def build_nlp(
             cost += w_.s_dforce * (f - z[lay.F_PREV]) ** 2
             cost += w_.track * ca.sumsqr(q[:2] - p_ref[:, k - 1])
         cost += ca.bilin(r_input, u, u) + w_.s_force * f + s_l * (l0 - q[4])
-        cost += cfg.obstacles.penalty * ca.sum1(e)
+        cost += slack_cost(cfg, e, k)
     add(obstacle_rows(z_n[:NX], e_n, n), 0.0, ca.inf)
-    cost += cfg.obstacles.penalty * ca.sum1(e_n)
+    cost += slack_cost(cfg, e_n, n)
     err = z_n[:NX] - p_target
     cost += ca.bilin(ca.diag(ca.DM(w_.q_terminal)), err, err) + w_.s_time * horizon
 
@@ -334,16 +346,17 @@ def build_nlp(
     inf = np.inf
     z_lo = [-inf, -inf, -inf, -inf, params.min_leash] + [-inf] * 4
     z_hi = [inf, inf, inf, inf, l0] + [inf] * 4
-    u_lo = [-speed, -params.max_lateral_speed, -params.max_yaw_rate, 0.0, 0.0, 0.0]
-    u_hi = [speed, params.max_lateral_speed, params.max_yaw_rate, BIG, 1.0, 1.0]
+    share_hi = 1.0 if cfg.obstacles.person_growth > 0.0 else 0.0  # no growth: e_2 is fixed
+    u_lo = [-speed, -params.max_lateral_speed, -params.max_yaw_rate, 0.0, 0.0, 0.0, 0.0]
+    u_hi = [speed, params.max_lateral_speed, params.max_yaw_rate, BIG, 1.0, 1.0, share_hi]
     mode_lo, mode_hi = ([0.0], [1.0]) if integer_modes else ([], [])
     lbx, ubx = [], []
     for k in range(n):
         # z_0 is pinned by its equality; bounds on it would make a noisy start infeasible.
         lbx += ([-inf] * lay.NZ if k == 0 else z_lo) + u_lo + mode_lo
         ubx += ([inf] * lay.NZ if k == 0 else z_hi) + u_hi + mode_hi
-    lbx += [*z_lo, 0.0, 0.0]
-    ubx += [*z_hi, 1.0, 1.0]
+    lbx += [*z_lo, 0.0, 0.0, 0.0]
+    ubx += [*z_hi, 1.0, 1.0, share_hi]
     if free_time:
         lbx.append(cfg.min_horizon_s)
         ubx.append(cfg.max_horizon_s)
@@ -580,10 +593,11 @@ class MpcBase:
             schedule = np.round(stages[:, lay.E + lay.NE])
         modes = np.append(schedule, schedule[-1]).astype(np.int8)
         times = np.linspace(0.0, horizon, n + 1)
-        # The deepest intrusion on the margin d: the person's slack first pays its growth.
-        slack = np.vstack([stages[:, lay.E : lay.E + lay.NE], terminal[-2:]])
-        slack[:, 1] -= [person_growth(self.cfg, k) for k in range(n + 1)]
-        return states, inputs, forces, modes, times, float(slack.max())
+        # The deepest intrusion on the margin d: the person's two slacks beyond its growth.
+        e = np.vstack([stages[:, lay.E : lay.E + lay.NE], terminal[-lay.NE :]])
+        growth = [person_growth(self.cfg, k) for k in range(n + 1)]
+        intrusion = np.maximum(e[:, 0], e[:, 1] - (1.0 - e[:, 2]) * growth)
+        return states, inputs, forces, modes, times, float(intrusion.max())
 
     def _pack_guess(
         self,
@@ -902,8 +916,9 @@ class FastLocalPlanner(MpcBase):
         lbg[guard] = np.where(taut | straightening, 0.0, -np.inf)
         lbx[f_idx] = np.where(taut, p.f_bar, 0.0)
         ubx[f_idx] = np.where(taut, BIG, 0.0)
-        # l_k for k = 1..N follows the mode of the interval ending there.
-        lbx[l_idx] = np.where(taut, p.leash_length - L_TOL, p.min_leash)
+        # l_k for k = 1..N follows the mode of the interval ending there; slack, no nearer than
+        # min_leash, or than a start already nearer (tracking error, a person stepping up).
+        lbx[l_idx] = np.where(taut, p.leash_length - L_TOL, min(p.min_leash, l_start))
         ubx[l_idx] = max(p.leash_length, l_start)
         return lbx, ubx, lbg, ubg
 

@@ -148,7 +148,9 @@ class PairMotions:
 
     def robot_move_clear(self, px: float, py: float, r0, r1) -> bool:
         """The robot walks straight r0 -> r1 while the person stands at (px, py): the robot's
-        path, the leash swept over it, and l >= min_leash (l <= l0 holds: the disk is convex)."""
+        path, the leash swept over it, and l >= min_leash, or l >= where it starts when that is
+        nearer (tracking error, a person who stepped up: it steps back, never nearer; l <= l0
+        holds: the disk is convex)."""
         fp = self.fp
         dx, dy = r1[0] - r0[0], r1[1] - r0[1]
         length = math.hypot(dx, dy)
@@ -156,7 +158,8 @@ class PairMotions:
             return True
         # Closest approach of the robot to the person along the move.
         t_star = min(max(((px - r0[0]) * dx + (py - r0[1]) * dy) / (length * length), 0.0), 1.0)
-        if math.hypot(r0[0] + t_star * dx - px, r0[1] + t_star * dy - py) < self.min_leash:
+        nearest = min(self.min_leash, math.hypot(r0[0] - px, r0[1] - py) - 1e-9)
+        if math.hypot(r0[0] + t_star * dx - px, r0[1] + t_star * dy - py) < nearest:
             return False
         if fp.segment_slack(r0[0], r0[1], r1[0], r1[1], fp.robot_threshold) < 0.0:
             return False

@@ -457,6 +457,30 @@ def test_a_taut_leash_stretched_under_the_pull_is_planned_from_l0():
     assert plan_global(grid, q0, person_goal(scenario), m, CONFIG).status == STATUS_START_INVALID
 
 
+def test_a_person_nearer_than_min_leash_is_planned_from_with_the_robot_stepping_back():
+    # A robot nearer its person than min_leash (held-out aces_route_03, offset person: a slack
+    # walk round the person at min_leash ended at an estimated 0.47 m) used to be refused
+    # ("start leash length 0.47 m") at every replan while the pair stood, to the timeout. The
+    # robot steps back; no walk of the plan takes it nearer the person than it starts.
+    scenario, grid = load("open_room")
+    m = scenario.model
+    q0 = scenario.initial_q().copy()
+    q0[4] = m.min_leash - 0.03
+    path = plan_global(grid, q0, person_goal(scenario), m, CONFIG)
+    assert path.status == STATUS_OK, path.reason
+    assert np.allclose(path.waypoints[0], q0)
+    w = path.waypoints
+    px, py = person_position(Q(*w[0]))
+    k = int(np.argmax(path.modes == TAUT))  # the walk out before the first pull
+    assert k > 0
+    seg = w[: k + 1, :2]
+    along = np.linspace(0.0, 1.0, 50)[:, None]
+    points = np.vstack([a + along * (b - a) for a, b in itertools.pairwise(seg)])
+    assert np.hypot(points[:, 0] - px, points[:, 1] - py).min() >= q0[4] - 1e-6
+    q0[4] = 0.0  # the robot on the person: no state at all
+    assert plan_global(grid, q0, person_goal(scenario), m, CONFIG).status == STATUS_START_INVALID
+
+
 def test_times_charge_slack_moves_and_switches():
     scenario, grid = load("open_room")
     q0, goal = scenario.initial_q().copy(), person_goal(scenario)

@@ -127,6 +127,20 @@ def test_straight_run_respects_all_constraints_and_moves(grid, fast):
     assert plan.states[-1, 0] > q[0] + 0.8  # it goes somewhere
 
 
+def test_a_slack_start_nearer_than_min_leash_is_planned_not_refused(grid, fast):
+    """A robot nearer its person than min_leash (tracking error after a walk round them): with
+    every knot's l >= min_leash the first knot was out of reach and the solve failed; the plan
+    keeps l from shrinking."""
+    fast.reset()
+    l_start = PARAMS.min_leash - 0.03
+    q = np.array([6.0, 4.7, 0.0, 0.0, l_start])
+    target = np.array([6.6, 4.7, 0.0, 0.0, PARAMS.leash_length])
+    plan = fast.solve(q, SLACK, line(q, target), np.zeros(40), grid, t_now=0.0)
+    assert plan.status == STATUS_OK, plan.reason
+    assert plan.states[1:, 4].min() >= l_start - 1e-6
+    assert plan.states[-1, 4] > PARAMS.min_leash  # it stepped back
+
+
 def test_plan_through_the_first_doorway_keeps_both_footprints_clear(grid, fast):
     fast.reset()
     q = np.array([7.0, 4.9, 0.0, 0.0, 1.2])
@@ -468,7 +482,7 @@ def test_a_robot_backing_off_a_pulls_end_stays_on_its_repositioning():
 
 def test_the_persons_clearance_grows_over_the_horizon_but_only_the_margin_rejects():
     # A pull along a wall with the person 0.075 m clear beyond their radius: more than the
-    # margin d (0.05) but less than d plus the growth at the horizon's end (0.13). The plan is
+    # margin d (0.05) but less than d plus the growth at the horizon's end (0.21). The plan is
     # accepted, and it leads the person away from the wall as its knots go on.
     grid = OccupancyGrid.load(SCENARIOS / "open_room" / "map.yaml")
     q = np.array([3.0, 0.47, 0.0, 0.0, PARAMS.leash_length])
@@ -484,6 +498,32 @@ def test_the_persons_clearance_grows_over_the_horizon_but_only_the_margin_reject
         check_plan(plan, q, grid, u_now)
         final_y[growth] = float(person_position(Q(*plan.states[-1]))[1])
     assert final_y[CFG.obstacles.person_growth] > final_y[0.0] + 0.02  # [m], off the wall
+
+
+def test_a_passage_narrower_than_the_grown_person_is_walked_not_stood_before():
+    # A 0.6 m passage (held-out routes draw them down to 0.62 m): the person walking its
+    # middle is 0.1 m clear beyond their radius, more than the margin d but less than d plus
+    # the growth. The plan walks on as fast as with no growth at all, and a plan that gives up
+    # growth is not rejected. (One cold solve: the stand before a 0.8 m door measured with the
+    # growth exactly penalised came from warm-started solves in closed loop, README.)
+    occupied = np.zeros((30, 80), dtype=bool)
+    occupied[:12, 30:] = True  # y < 1.2 beyond x = 3.0
+    occupied[18:, 30:] = True  # y > 1.8 beyond x = 3.0: free y 1.2-1.8, 0.6 m
+    grid = OccupancyGrid(occupied, 0.1, (0.0, 0.0))
+    clear = 0.3 - PARAMS.person_radius
+    assert CFG.obstacles.margin < clear < CFG.obstacles.margin + CFG.obstacles.person_growth
+    l0 = PARAMS.leash_length
+    q = np.array([3.6 + l0, 1.5, 0.0, 0.0, l0])  # the person at x = 3.6, in the passage
+    ref = line(q, np.array([7.5, 1.5, 0.0, 0.0, l0]))
+    advance = {}
+    for growth in (0.0, CFG.obstacles.person_growth):
+        cfg = replace(CFG, obstacles=replace(CFG.obstacles, person_growth=growth))
+        plan = FastLocalPlanner(PARAMS, cfg, SAFE).solve(q, TAUT, ref, np.ones(40), grid)
+        assert plan.status == STATUS_OK
+        assert plan.details["obstacle_slack_m"] <= CFG.obstacles.margin
+        advance[growth] = float(plan.states[-1, 0] - q[0])
+    assert advance[0.0] > 0.5  # [m] the case goes somewhere
+    assert advance[CFG.obstacles.person_growth] > 0.9 * advance[0.0]
 
 
 def test_every_knot_keeps_the_margin_from_a_small_objects_corner():
