@@ -105,7 +105,8 @@ class Footprint:
         self._field = _field_list(grid, k)
         # (H k, W k) the person's field the look-ups read [m]: the person's 2-D walk is
         # planned on the same (planning.person_reach).
-        self.person_grid, self._person_field = _person_field_list(grid, tuple(avoid), k)
+        discs = tuple((float(x), float(y), float(r)) for x, y, r in avoid)  # the memo's key
+        self.person_grid, self._person_field = _person_field_list(grid, discs, k)
         self._width, self._height = grid.width * k, grid.height * k
         self._ox, self._oy = grid.origin
         self._inv_res = 1.0 / cell
