@@ -135,11 +135,6 @@ class LocalMpcConfig:
     pull_end_tolerance: float = 0.15
     pull_start_tolerance: float = 0.3
     max_schedules: int = 1  # successful schedules compared per solve (fast formulation) [-]
-    # A warm solve that fails, or whose plan closes less than this share of the robot's gap
-    # to its target (a gap over `cold_probe_gap`), is held in the previous plan's basin: a
-    # cold start competes and the cheaper plan wins [-], [m]
-    cold_probe_progress: float = 0.25
-    cold_probe_gap: float = 0.3
     deadline_s: float = 0.08  # real time only: a slower solve is late, safe plan [s]
     # The paper-faithful formulation (bonmin branch and bound over the modes): its budgets
     paper_max_iterations: int = 3000  # IPOPT iterations per node (300 left roots unsolved) [-]

@@ -91,7 +91,7 @@ from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from planning.config import LocalMpcConfig, SafePlanConfig
 from planning.mpc_codegen import find_library
-from planning.obstacles import ObstacleSelector, keep_slots
+from planning.obstacles import ObstacleSelector
 from planning.safe_plan import STATUS_OK, LocalPlanResult, safe_stop_plan
 
 NX, NU = 5, 3
@@ -189,26 +189,9 @@ class _Previous:
     states: np.ndarray
     inputs: np.ndarray
     forces: np.ndarray
-    slacks: np.ndarray  # obstacle slacks per knot (N + 1, NE)
-    circles: tuple[np.ndarray, np.ndarray]  # its (robot, person) circles, slot by slot
     modes: np.ndarray
     lam_g: np.ndarray
     lam_x: np.ndarray
-
-
-@dataclass
-class _Attempt:
-    """One pass over the candidate schedules (`FastLocalPlanner._attempt`)."""
-
-    best: LocalPlanResult | None = None
-    slacks: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    circles: tuple = ()
-    lam: tuple = ()
-    tried: int = 0
-    iterations: int = 0
-    reasons: list[str] = field(default_factory=list)
-    failed: list[np.ndarray] = field(default_factory=list)
-    cold_probe: bool = False  # a cold start competed with the warm one
 
 
 def person_growth(cfg: LocalMpcConfig, k: int) -> float:
@@ -370,12 +353,8 @@ def build_nlp(
     lbx, ubx = [], []
     for k in range(n):
         # z_0 is pinned by its equality; bounds on it would make a noisy start infeasible.
-        # Knot 0 has no obstacle rows: its share e_2 had no gradient at all and is fixed at 0
-        # (warm solves on paper_doorway took 2.8 iterations instead of 2.2; e_0 and e_1 are
-        # priced, and fixing them too made a marginal cold solve fail).
-        stage_hi = u_hi if k > 0 else [*u_hi[:-1], 0.0]
         lbx += ([-inf] * lay.NZ if k == 0 else z_lo) + u_lo + mode_lo
-        ubx += ([inf] * lay.NZ if k == 0 else z_hi) + stage_hi + mode_hi
+        ubx += ([inf] * lay.NZ if k == 0 else z_hi) + u_hi + mode_hi
     lbx += [*z_lo, 0.0, 0.0, 0.0]
     ubx += [*z_hi, 1.0, 1.0, share_hi]
     if free_time:
@@ -586,30 +565,24 @@ class MpcBase:
         schedule: np.ndarray,
         horizon: float,
         guess_states: np.ndarray,
-        slots: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        """The parameter vector and its (robot, person) circles, picked near the guessed
-        robot/person paths; with `slots` (a warm start's), a circle still chosen keeps its slot."""
+    ) -> np.ndarray:
+        """The parameter vector; obstacles are picked near the guessed robot/person paths."""
         person = np.column_stack(person_position(Q(*guess_states.T)))
         assert self._selector is not None
         target = along[-1]
         obs_r = self._selector.select(np.vstack([guess_states[:, :2], target[None, :2]]))
         obs_h = self._selector.select(person)
-        if slots is not None:
-            obs_r, obs_h = keep_slots(obs_r, slots[0]), keep_slots(obs_h, slots[1])
         near = [np.zeros((0, 3))] * 2
         if self.cfg.obstacles.knot_nearest:
             near = [self._selector.nearest_each(pts[1:]) for pts in (guess_states[:, :2], person)]
         ref_xy = along[1:-1, :2].T.ravel(order="F")
         circles = [c.T.ravel(order="F") for c in (obs_r, obs_h, *near)]
-        p = np.concatenate(
+        return np.concatenate(
             [q, u_now, target, schedule, ref_xy, *circles, [horizon, self.params.walk_offset]]
         )
-        return p, (obs_r, obs_h)
 
     def _unpack(self, w: np.ndarray, lay: Layout, schedule: np.ndarray, horizon: float) -> tuple:
-        """(states, inputs, forces, modes, times, deepest intrusion, obstacle slacks per knot)
-        of a solution vector."""
+        """(states, inputs, forces, modes, times, obstacle slack) of a solution vector."""
         n = lay.knots
         stages = w[: lay.terminal].reshape(n, lay.stage)
         terminal = w[lay.terminal : lay.terminal + lay.NZ + lay.NE]
@@ -624,7 +597,7 @@ class MpcBase:
         e = np.vstack([stages[:, lay.E : lay.E + lay.NE], terminal[-lay.NE :]])
         growth = [person_growth(self.cfg, k) for k in range(n + 1)]
         intrusion = np.maximum(e[:, 0], e[:, 1] - (1.0 - e[:, 2]) * growth)
-        return states, inputs, forces, modes, times, float(intrusion.max()), e
+        return states, inputs, forces, modes, times, float(intrusion.max())
 
     def _pack_guess(
         self,
@@ -634,18 +607,15 @@ class MpcBase:
         schedule: np.ndarray,
         horizon: float | None,
     ) -> np.ndarray:
-        """The solution vector of a guess (states, inputs, forces[, obstacle slacks]); a
-        guess without slacks starts them at 0."""
-        states, inputs, forces = guess[:3]
+        states, inputs, forces = guess
         n = lay.knots
-        slacks = guess[3] if len(guess) > 3 else np.zeros((n + 1, lay.NE))
         f_prev = np.concatenate([[0.0], forces[: n - 1]])
         u_prev = np.vstack([u_now, inputs[: n - 1]])
-        cols = [states[:n], f_prev, u_prev, inputs, forces[:n], slacks[:n]]
+        cols = [states[:n], f_prev, u_prev, inputs, forces[:n], np.zeros((n, lay.NE))]
         if lay.integer_modes:
             cols.append(schedule)
         stages = np.column_stack(cols)
-        parts = [stages.ravel(), states[n], forces[n - 1 : n], inputs[n - 1], slacks[n]]
+        parts = [stages.ravel(), states[n], forces[n - 1 : n], inputs[n - 1], np.zeros(lay.NE)]
         if horizon is not None:
             parts.append([horizon])
         return np.concatenate(parts)
@@ -1028,91 +998,33 @@ class FastLocalPlanner(MpcBase):
         mid = prev.times[:-1]
         inputs = np.column_stack([np.interp(tk[:-1], mid, prev.inputs[:, i]) for i in range(NU)])
         forces = np.interp(tk, prev.times, prev.forces)
-        # The slacks too: started at 0, a plan that used some began off its own optimum
-        # (2.99 -> 2.83 warm iterations per solve on paper_doorway).
-        slacks = np.column_stack(
-            [np.interp(tk, prev.times, prev.slacks[:, i]) for i in range(prev.slacks.shape[1])]
-        )
-        return states, inputs, forces, slacks
+        return states, inputs, forces
 
     def _solve(self, q, mode, u_now, along, knot_modes, t_now, realtime) -> LocalPlanResult:
         horizon = self.cfg.horizon_s
-        warm = self._warm_guess(q, t_now, horizon)
-        run = self._attempt(q, mode, u_now, along, knot_modes, warm, realtime)
-        if warm is not None and OUT_OF_TIME not in run.reasons and self._stuck(run, q, along):
-            # The warm start keeps the solver in the previous plan's basin: a cold start
-            # competes, and the cheaper plan wins (the same problem, so costs compare).
-            cold = self._attempt(q, mode, u_now, along, knot_modes, None, realtime)
-            spent = run.iterations + cold.iterations
-            if cold.best is not None and (run.best is None or cold.best.cost < run.best.cost):
-                run = cold
-            run.iterations, run.cold_probe = spent, True
-        self._failed = run.failed
-        best = run.best
-        if best is None:
-            reason = "solver failed: " + ", ".join(run.reasons)
-            result = LocalPlanResult.failed(self.name, reason, run.iterations)
-            result.details["out_of_time"] = OUT_OF_TIME in run.reasons
-            return result
-        best.iterations = run.iterations
-        best.details["schedules_tried"] = run.tried
-        best.details["cold_probe"] = run.cold_probe
-        self._prev = self._previous(run, t_now)
-        return best
-
-    @staticmethod
-    def _previous(run: _Attempt, t_now: float | None) -> _Previous:
-        """What warm-starts the next solve from the attempt's plan."""
-        best = run.best
-        assert best is not None
-        return _Previous(
-            t_now or 0.0,
-            best.times,
-            best.states,
-            best.inputs,
-            best.forces,
-            run.slacks,
-            run.circles,
-            best.modes.astype(float),
-            *run.lam,
-        )
-
-    def _stuck(self, run: _Attempt, q: np.ndarray, along: np.ndarray) -> bool:
-        """The warm plan failed, or closes less than `cold_probe_progress` of the robot's gap
-        to its target (when that is more than `cold_probe_gap`): held in the previous plan's
-        basin (long_corridor seed 1: 7 s of warm plans moving 0.04 m at a door, cost 38, where
-        a cold start found one moving 1.24 m, cost 24-31)."""
-        if run.best is None:
-            return True
-        gap = float(np.hypot(*(along[-1, :2] - q[:2])))
-        left = float(np.hypot(*(along[-1, :2] - run.best.states[-1, :2])))
-        return gap > self.cfg.cold_probe_gap and gap - left < self.cfg.cold_probe_progress * gap
-
-    def _attempt(self, q, mode, u_now, along, knot_modes, warm, realtime) -> _Attempt:
-        """Solve the candidate schedules from `warm` (None: cold starts) until
-        `max_schedules` have succeeded; the cheapest plan and what warm-starts from it."""
-        horizon = self.cfg.horizon_s
         lay = self.nlp.layout
+        warm = self._warm_guess(q, t_now, horizon)
         t_guess = horizon if lay.free_time else None
         solver = self._solver(warm=warm is not None, realtime=realtime)
         retry = self._solver(warm=warm is not None, realtime=realtime, retry=True)
-        run = _Attempt()
+        best: LocalPlanResult | None = None
+        best_lam: tuple = ()
+        tried, iters, reasons = 0, 0, []
         target = along[-1]
         h = horizon / self.cfg.knots
+        failed: list[np.ndarray] = []
         for schedule in self.schedules(q, mode, target, knot_modes, h, u_now):
-            if run.best is not None and run.tried >= self.cfg.max_schedules:
+            if best is not None and tried >= self.cfg.max_schedules:
                 break
-            run.tried += 1
+            tried += 1
             again = any(_same_schedule(schedule, f) for f in self._failed)
             solver_k = retry if again and warm is not None else solver
             guess = warm if warm is not None else self._guess(q, along, horizon, schedule, u_now)
             x0 = self._pack_guess(lay, guess, u_now, schedule, t_guess)
             lbx, ubx, lbg, ubg = self.schedule_bounds(schedule, float(q[4]))
-            slots = self._prev.circles if warm is not None and self._prev is not None else None
-            p, circles = self._parameters(q, u_now, along, schedule, horizon, guess[0], slots)
             args = {
                 "x0": x0,
-                "p": p,
+                "p": self._parameters(q, u_now, along, schedule, horizon, guess[0]),
                 "lbx": lbx,
                 "ubx": ubx,
                 "lbg": lbg,
@@ -1126,24 +1038,38 @@ class FastLocalPlanner(MpcBase):
                 args["lam_g0"], args["lam_x0"] = prev.lam_g, prev.lam_x
             sol = solver_k(**args)
             stats = solver_k.stats()
-            run.iterations += int(stats.get("iter_count", 0))
+            iters += int(stats.get("iter_count", 0))
             if not stats["success"]:
-                run.reasons.append(str(stats["return_status"]))
-                if run.reasons[-1] == OUT_OF_TIME:
+                reasons.append(str(stats["return_status"]))
+                if reasons[-1] == OUT_OF_TIME:
                     break  # the deadline has passed: no time for other schedules
-                run.failed.append(schedule)
+                failed.append(schedule)
                 continue
             cost = float(sol["f"])
-            if run.best is None or cost < run.best.cost:
+            if best is None or cost < best.cost:
                 w = np.asarray(sol["x"]).ravel()
                 t_sol = float(w[-1]) if lay.free_time else horizon
-                states, inputs, forces, modes, times, slack, slacks = self._unpack(
-                    w, lay, schedule, t_sol
-                )
-                run.best = LocalPlanResult(
+                states, inputs, forces, modes, times, slack = self._unpack(w, lay, schedule, t_sol)
+                best = LocalPlanResult(
                     states, inputs, modes, forces, times, solver=self.name, cost=cost
                 )
-                run.best.details["obstacle_slack_m"] = slack
-                run.slacks, run.circles = slacks, circles
-                run.lam = (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel())
-        return run
+                best.details["obstacle_slack_m"] = slack
+                best_lam = (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel())
+        self._failed = failed
+        if best is None:
+            reason = "solver failed: " + ", ".join(reasons)
+            result = LocalPlanResult.failed(self.name, reason, iters)
+            result.details["out_of_time"] = OUT_OF_TIME in reasons
+            return result
+        best.iterations = iters
+        best.details["schedules_tried"] = tried
+        self._prev = _Previous(
+            t_now or 0.0,
+            best.times,
+            best.states,
+            best.inputs,
+            best.forces,
+            best.modes.astype(float),
+            *best_lam,
+        )
+        return best

@@ -112,7 +112,7 @@ class PaperLocalPlanner(MpcBase):
         with native_stdout_silenced():
             sol = solver(
                 x0=x0,
-                p=self._parameters(q, u_now, along, schedule, horizon, guess[0])[0],
+                p=self._parameters(q, u_now, along, schedule, horizon, guess[0]),
                 lbx=nlp.lbx,
                 ubx=nlp.ubx,
                 lbg=nlp.lbg,
@@ -124,9 +124,7 @@ class PaperLocalPlanner(MpcBase):
             reason = f"solver failed: {stats['return_status']}"
             return LocalPlanResult.failed(self.name, reason, iters)
         w = np.asarray(sol["x"]).ravel()
-        states, inputs, forces, modes, times, slack, _ = self._unpack(
-            w, lay, schedule, float(w[-1])
-        )
+        states, inputs, forces, modes, times, slack = self._unpack(w, lay, schedule, float(w[-1]))
         plan = LocalPlanResult(
             states,
             inputs,

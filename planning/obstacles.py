@@ -7,9 +7,7 @@ footprint so that its problem keeps one size and compiles once. Per solve, the o
 greedily with a minimum spacing, so that the circles spread along the nearest walls instead
 of piling up at one corner. Unused slots are parked far away. Spread circles can leave a
 small object's cell between two of them unconstrained, so each knot can also have its own
-circle: the cell nearest to that knot's guessed position (`nearest_each`). A warm-started
-solve keeps each circle still chosen in the slot it had (`keep_slots`): a slot's multiplier
-belongs to its circle.
+circle: the cell nearest to that knot's guessed position (`nearest_each`).
 """
 
 from __future__ import annotations
@@ -89,21 +87,3 @@ class ObstacleSelector:
                 break
             i += 1 + int(rest[0])
         return out
-
-
-def keep_slots(new: np.ndarray, old: np.ndarray) -> np.ndarray:
-    """The (K, 3) circles `new`, each one that `old` also holds in the slot it has there and the
-    others in the remaining slots in their order. `select` ranks circles by distance, which
-    changes as the pair moves: warm-started multipliers were then another circle's, and warm
-    solves on paper_doorway took 2.15 iterations instead of 1.96."""
-    out = np.empty_like(new)
-    taken = np.zeros(len(new), dtype=bool)  # slots of `out` filled
-    moved = np.zeros(len(new), dtype=bool)  # circles of `new` placed
-    for j, circle in enumerate(old):
-        if circle[0] >= FAR:
-            continue  # a parked slot holds no circle
-        same = np.flatnonzero(~moved & np.all(new == circle, axis=1))
-        if same.size:
-            out[j], taken[j], moved[same[0]] = new[same[0]], True, True
-    out[~taken] = new[~moved]
-    return out

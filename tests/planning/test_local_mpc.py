@@ -589,31 +589,3 @@ def test_a_walk_round_a_standing_person_is_not_put_off():
 
     assert walked_in_2s(CFG.weights.s_slack_scheduled) > 0.4  # [m] nearer the leg's end
     assert walked_in_2s(CFG.weights.s_slack) < 0.2  # the paper's S_l: it hangs back
-
-
-def test_a_warm_start_held_before_an_obstacle_does_not_hold_the_plan():
-    # The previous plan stood still (its reference was the pair's own place); now the
-    # reference runs on past a box just off the robot's line. Warm-started from standing,
-    # IPOPT stood before the box (cost 46) or failed at its iteration cap, where a cold start
-    # passes it; the same held the pair 7 s at a door in closed loop (long_corridor seed 1).
-    # A cold start now competes with a warm plan that makes no headway.
-    box_y = 3.5
-    base = OccupancyGrid.load(SCENARIOS / "open_room" / "map.yaml")
-    occupied = np.array(base.occupied)
-    res, (ox, oy) = base.resolution, base.origin
-    rows = slice(round((box_y - 0.4 - oy) / res), round((box_y + 0.4 - oy) / res))
-    cols = slice(round((5.0 - ox) / res), round((5.3 - ox) / res))
-    occupied[rows, cols] = True
-    grid = OccupancyGrid(occupied, res, base.origin)
-    l0 = PARAMS.leash_length
-    q = np.array([4.3, 3.0, 0.0, 0.0, l0])
-    mpc = FastLocalPlanner(PARAMS, CFG, SAFE)
-    standing = mpc.solve(q, TAUT, line(q, q.copy()), np.ones(40), grid, t_now=0.0)
-    assert standing.status == STATUS_OK
-    ref = line(q, np.array([8.0, 3.0, 0.0, 0.0, l0]))
-    plan = mpc.solve(q, TAUT, ref, np.ones(40), grid, t_now=0.1)
-    cold = FastLocalPlanner(PARAMS, CFG, SAFE).solve(q, TAUT, ref, np.ones(40), grid, t_now=0.1)
-    check_plan(plan, q, grid)
-    assert plan.details["cold_probe"]
-    assert plan.states[-1, 0] - q[0] > 1.0  # [m] past the box's near side
-    assert plan.cost <= cold.cost + 1e-6

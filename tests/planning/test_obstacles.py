@@ -7,7 +7,7 @@ import numpy as np
 
 from domain.occupancy_map import OccupancyGrid
 from planning.config import ObstacleConfig
-from planning.obstacles import FAR, ObstacleSelector, keep_slots
+from planning.obstacles import FAR, ObstacleSelector
 
 
 def _grid(blocks: list[tuple[int, int, int, int]]) -> OccupancyGrid:
@@ -54,16 +54,3 @@ def test_the_shared_circles_can_leave_out_the_corner_a_path_passes_nearest():
     to_shared = np.linalg.norm(knots[:, None] - shared[None], axis=2).min(axis=1)
     to_own = np.linalg.norm(knots - own, axis=1)
     assert (to_shared - to_own).max() > ObstacleConfig().margin  # a corner no shared circle guards
-
-
-def test_a_circle_still_chosen_keeps_its_slot_and_new_ones_take_the_free_slots():
-    # `select` ranks by distance: as the pair moves, the same cells come in another order. The
-    # warm start's multipliers are per slot, so each cell keeps the slot it had.
-    a, b, c, d = (1.0, 2.0, 0.03), (1.5, 2.0, 0.03), (2.0, 2.0, 0.03), (3.0, 1.0, 0.03)
-    parked = (FAR, FAR, 0.0)
-    old = np.array([a, b, c, parked])
-    new = np.array([c, d, a, parked])  # b is gone, d is new
-    out = keep_slots(new, old)
-    np.testing.assert_array_equal(out, np.array([a, d, c, parked]))
-    # nothing in common: the new order as it is; no old slots: likewise
-    np.testing.assert_array_equal(keep_slots(new, np.array([parked] * 4)), new)
