@@ -2,7 +2,9 @@
 logs, score each trajectory with the Kümmerle et al. (2009) relations metric beside the
 published figures for that log (the reference table of the data README next to the logs) and
 the raw odometry, measure the time per scan, and check the map for doubled walls
-(`mapping.consistency`), the one check a log without relations allows.
+(`mapping.consistency`), the one check a log without relations allows: in the whole map
+(`double_wall_share`: misalignment and structure alike) and between visits of the log 60 s or
+more apart (`offset_wall_share`: a wall seen again parallel and 0.1-0.5 m off, misalignment).
 
     python -m bench.slam [--log PATH [--relations PATH]] [--max-scans N] [--map-out DIR]
         [--front-end-row]
@@ -22,12 +24,13 @@ from pathlib import Path
 
 from bench.common import machine, print_table, write_json
 from mapping.carmen import load_clf, load_relations, relations_error
-from mapping.consistency import double_wall_share
+from mapping.consistency import double_wall_share, offset_wall_share
 from mapping.slam import (
     MappingConfig,
     build_trajectory,
     records_from_ranges,
     render_map,
+    render_visits,
     write_trajectory,
 )
 from runtime.cli import ProgressLine, UserError, parser, run_main
@@ -126,6 +129,8 @@ def run_log(
         res = build_trajectory(records, c, progress=ProgressLine(f"{name}: {method}", unit="scans"))
         grid = render_map(records, res.poses, c, name=name)
         doubled = double_wall_share(grid)
+        visits, spans = render_visits(records, res.poses, c)
+        offset = offset_wall_share(visits, spans)
         err = relations_error(res.times, res.poses, relations) if relations else None
         per_scan_ms = 1e3 * res.seconds / len(records)
         rows.append(
@@ -137,6 +142,7 @@ def run_log(
                     "total_s": f"{res.seconds:.0f}",
                     "closures": f"{res.closures - res.dropped_closures}",
                     "double_walls": f"{100 * doubled:.2f} %",
+                    "offset_walls": f"{100 * offset.share:.2f} %",
                 },
             )
         )
@@ -151,6 +157,15 @@ def run_log(
                 "closure_checks": res.closure_checks,
                 "rescued": res.rescued,
                 "double_wall_share": doubled,
+                "offset_wall_share": offset.share,
+                "offset_walls": {
+                    "visits": len(visits),
+                    "pairs": offset.pairs,
+                    "compared": offset.compared,
+                    "flagged": offset.flagged,
+                    "coincident": offset.coincident,
+                    "seen_through": offset.seen_through,
+                },
             }
         )
         full = full or (res, grid)
@@ -166,7 +181,7 @@ def run_log(
         f"{log_path.name} ({len(records)} scans): Kümmerle relations metric, runtime, map check",
         rows,
         ["method", "relations", "trans_m", "rot_deg", "ms/scan", "total_s", "closures",
-         "double_walls"],
+         "double_walls", "offset_walls"],
     )  # fmt: skip
     if map_out is not None and full is not None:
         res, grid = full

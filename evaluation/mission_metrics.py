@@ -15,6 +15,7 @@ from domain.model import SLACK, ModelParams
 from domain.occupancy_map import OccupancyGrid
 from domain.se2 import wrap_angle
 from evaluation.mission_log import MissionLog
+from planning.safe_plan import NO_SOLVE, STATUS_SAFE_STOP
 from runtime.input_bounds import guide_goal_check
 
 MIN_SLACK_EPISODE_S = 0.3  # shorter dips below F_bar are load-cell noise, not a slack phase
@@ -121,7 +122,16 @@ def compute_metrics(
         out["note"] = "no sim_ground_truth or guide_goal in the log: outcome metrics need both"
     plans = log.series("local_plan", "solve_time_ms", "status")
     if plans["t"].size:
-        out["local_solve_time_ms"] = summary_stats(plans["solve_time_ms"])
+        # Only plans from a solve: the node's stops while it waits for a state took no solver
+        # time, and counted as 0 ms they pulled the quantiles down (25 of 518 plans in a
+        # `make run-robot`, 12-25).
+        solved = np.array([m.solver != NO_SOLVE for m in log.messages["local_plan"]])
+        out["local_solve_time_ms"] = summary_stats(plans["solve_time_ms"][solved])
+        out["local_solves"] = {
+            "n": int(solved.sum()),
+            "failed": int((solved & (plans["status"] == STATUS_SAFE_STOP)).sum()),
+            "plans_without_solve": int((~solved).sum()),
+        }
         out["local_plan_rate_hz"] = _rate(plans["t"])
         out["local_plan_status_counts"] = {
             str(int(s)): int((plans["status"] == s).sum()) for s in np.unique(plans["status"])

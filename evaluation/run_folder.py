@@ -115,7 +115,15 @@ def summary_lines(metrics: dict) -> list[str]:
     s = metrics.get("local_solve_time_ms")
     if s and s.get("n"):
         lines.append(
-            f"local solve: p50 {s['p50']:.1f} ms, p95 {s['p95']:.1f} ms, max {s['max']:.1f} ms"
+            f"local solve: p50 {s['p50']:.1f} ms, p95 {s['p95']:.1f} ms, "
+            f"p99 {s['p99']:.1f} ms, max {s['max']:.1f} ms"
+        )
+    solves = metrics.get("local_solves")
+    if solves and solves["n"]:
+        lines.append(
+            f"local solves: {solves['failed']} of {solves['n']} failed "
+            f"({100 * solves['failed'] / solves['n']:.1f} %); "
+            f"{solves['plans_without_solve']} stops published without a solve"
         )
     loc = metrics.get("localization_error", {})
     if loc.get("position_rms_m") is not None:

@@ -568,26 +568,75 @@ def render_map(
     """Occupancy grid from scans at their poses, trinary like map_saver: hits counted per cell;
     free space carved by filling each keyframe's visible polygon (cv2.fillPoly) stopped two
     cells short of each return, so a wall cell is not also counted as seen through."""
-    cfg = config
+    keys = _keyframes(poses, config)
+    return _render(records, poses, keys, config, _map_frame(records, poses, keys, config), name)
+
+
+def render_visits(
+    records: list[ScanRecord],
+    poses: np.ndarray,
+    config: MappingConfig,
+    visit_seconds: float = 30.0,
+) -> tuple[list[OccupancyGrid], list[tuple[float, float]]]:
+    """The log cut into consecutive stretches of `visit_seconds` [s], each stretch's keyframes
+    rendered alone (as `render_map`, in the frame of the whole map): the grids and their time
+    spans, for `mapping.consistency.offset_wall_share`."""
+    keys = _keyframes(poses, config)
+    frame = _map_frame(records, poses, keys, config)
+    t = np.array([records[i].time for i in keys])
+    groups = np.floor((t - t[0]) / visit_seconds).astype(int)
+    grids, spans = [], []
+    for g in np.unique(groups):
+        ks = [k for k, gk in zip(keys, groups, strict=True) if gk == g]
+        grids.append(_render(records, poses, ks, config, frame, f"visit{g}"))
+        spans.append((records[ks[0]].time, records[ks[-1]].time))
+    return grids, spans
+
+
+def _free_and_hit_points(
+    record: ScanRecord, pose: np.ndarray, cfg: MappingConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """A keyframe's free-space polygon (each beam two cells short of its return) and its
+    returns within `free_range`, in the world [m]."""
+    x, y, th = pose
     res = cfg.resolution
-    keys = _keyframes(poses, cfg)
-    hit_pts, free_pts = [], []
+    r = record.ranges
+    a = record.angles + th
+    valid = (r > 0) & (r < cfg.free_range)
+    rf = np.where(valid, np.maximum(r - 2 * res, 0.0), np.where(r > 0, cfg.free_range, 0.0))
+    hits = np.column_stack((x + r * np.cos(a), y + r * np.sin(a)))[valid]
+    return np.column_stack((x + rf * np.cos(a), y + rf * np.sin(a))), hits
+
+
+def _map_frame(
+    records: list[ScanRecord], poses: np.ndarray, keys: list[int], cfg: MappingConfig
+) -> tuple[np.ndarray, tuple[int, int]]:
+    """Lower-left corner [m] and (height, width) [cells] holding every keyframe's returns."""
+    pts = [poses[:, :2]]
     for i in keys:
-        x, y, th = poses[i]
-        r = records[i].ranges
-        a = records[i].angles + th
-        valid = (r > 0) & (r < cfg.free_range)
-        rf = np.where(valid, np.maximum(r - 2 * res, 0.0), np.where(r > 0, cfg.free_range, 0.0))
-        hit_pts.append(np.column_stack((x + r * np.cos(a), y + r * np.sin(a)))[valid])
-        free_pts.append(np.column_stack((x + rf * np.cos(a), y + rf * np.sin(a))))
-    allp = np.vstack([poses[:, :2], *free_pts, *hit_pts])
+        pts.extend(_free_and_hit_points(records[i], poses[i], cfg))
+    allp = np.vstack(pts)
     lo = allp.min(axis=0) - 1.0
-    hi = allp.max(axis=0) + 1.0
-    w, h = (np.ceil((hi - lo) / res)).astype(int)
-    free = np.zeros((h, w), dtype=np.int32)
-    hits = np.zeros((h, w), dtype=np.int32)
-    mask = np.zeros((h, w), dtype=np.uint8)
-    for i, fp, hp in zip(keys, free_pts, hit_pts, strict=True):
+    w, h = (np.ceil((allp.max(axis=0) + 1.0 - lo) / cfg.resolution)).astype(int)
+    return lo, (int(h), int(w))
+
+
+def _render(
+    records: list[ScanRecord],
+    poses: np.ndarray,
+    keys: list[int],
+    cfg: MappingConfig,
+    frame: tuple[np.ndarray, tuple[int, int]],
+    name: str,
+) -> OccupancyGrid:
+    """The keyframes `keys` rendered into `frame` (lower-left corner, (height, width))."""
+    res = cfg.resolution
+    lo, shape = frame
+    free = np.zeros(shape, dtype=np.int32)
+    hits = np.zeros(shape, dtype=np.int32)
+    mask = np.zeros(shape, dtype=np.uint8)
+    for i in keys:
+        fp, hp = _free_and_hit_points(records[i], poses[i], cfg)
         cells = np.floor((np.vstack((poses[i, :2], fp)) - lo) / res).astype(np.int32)
         mask[:] = 0
         cv2.fillPoly(mask, [cells.reshape(-1, 1, 2)], 1)

@@ -276,8 +276,9 @@ def person_pose(q: np.ndarray) -> tuple[float, float, float]:
     return float(xh), float(yh), float(q[2] - q[3])
 
 
-def endpoint_problem(fp: Footprint, q: np.ndarray, what: str) -> str:
-    """Why the configuration q is not valid, or '' when it is."""
+def endpoint_problem(fp: Footprint, q: np.ndarray, what: str, *, leash: bool = True) -> str:
+    """Why the configuration q is not valid (its leash's line too, when `leash`), or '' when
+    it is."""
     if q.shape != (5,) or not np.all(np.isfinite(q)):
         return f"{what} is not a finite 5-vector"
     px, py, _ = person_pose(q)
@@ -286,7 +287,7 @@ def endpoint_problem(fp: Footprint, q: np.ndarray, what: str) -> str:
         problems.append(f"robot clearance {fp.distance(q[0], q[1]):.2f} m")
     if fp.person_slack(px, py) < 0.0:
         problems.append(f"person clearance {fp.person_distance(px, py):.2f} m")
-    if not problems and fp.leash_slack(px, py, q[0], q[1]) < 0.0:
+    if leash and not problems and fp.leash_slack(px, py, q[0], q[1]) < 0.0:
         problems.append("leash crosses an obstacle")
     if not problems:
         return ""
@@ -321,8 +322,11 @@ def relaxed_for_start(
     planned out, as the local MPC's start check accepts it; refusing it left the pair standing
     for the rest of the mission (paper_doorway seed 4: field 0.225 m for a 0.2 m person). The
     leash's clearance is relaxed the same way (long_corridor s1: a leash 0.011 m inside its pad
-    beside a jamb failed every replan for 148 s). `fp`: the planner's own Footprint for
-    `config`, whose leash slack is the one asked for."""
+    beside a jamb failed every replan for 148 s). A slack leash whose line is blocked even
+    so (round a corner, robot and person each side of a jamb) is planned from too: the walks
+    out of such a start straighten it (`PairMotions.reposition`, draped); refusing it left
+    the pair standing 80 s to the timeout (s_bend, the `offset` person). `fp`: the planner's
+    own Footprint for `config`, whose leash slack is the one asked for."""
     if q.shape != (5,) or not np.all(np.isfinite(q)):
         return None, ""
     floor = -fp.pad
@@ -330,13 +334,18 @@ def relaxed_for_start(
     leash_left = fp.leash_slack(px, py, q[0], q[1])
     leash = max(config.leash_clearance + max(floor, min(0.0, leash_left - 1e-6)), 0.0)
     bare = Footprint(grid, params, floor, leash, avoid)
-    if endpoint_problem(bare, q, "start"):
+    slack = q[4] < params.leash_length - 1e-6
+    if endpoint_problem(bare, q, "start", leash=not slack):
         return None, ""
     left = min(bare.robot_slack(q[0], q[1]), bare.person_slack(px, py))
-    margin = floor + max(0.0, left - 1e-6)
-    note = f"start inside the clearance margin: planned with d = {margin:.3f} m"
+    # Never stricter than the margin asked for (a start refused for its leash alone).
+    margin = min(config.margin, floor + max(0.0, left - 1e-6))
+    relaxed = [f"d = {margin:.3f} m"] if margin < config.margin else []
     if leash < config.leash_clearance:
-        note += f", leash clearance {leash:.3f} m"
+        relaxed.append(f"leash clearance {leash:.3f} m")
+    note = f"start inside the clearance margin: planned with {', '.join(relaxed)}"
+    if bare.leash_slack(px, py, q[0], q[1]) < 0.0:
+        note += "; the slack leash round a corner, straightened by the first walk"
     return Footprint(grid, params, margin, leash, avoid), note
 
 

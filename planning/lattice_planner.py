@@ -199,10 +199,14 @@ class LatticeSearch:
         self.leap_tried: set[tuple[int, int, int]] = set()
         self.best_shot: tuple[float, int] | None = None
         self.expansions = 0
+        self.draped = False
         if self.q_start[4] >= self.l0 - 1e-6:
             self.push(self.heap, 0.0, (px0, py0, 0, -1, _START, None))
         else:
             r0 = (float(self.q_start[0]), float(self.q_start[1]))
+            # A slack leash round a corner (robot and person each side of a jamb): the walks
+            # out of the start straighten it (`PairMotions.reposition`, draped).
+            self.draped = self.fp.leash_slack(px0, py0, *r0) < 0.0
             for k in range(self.n_bins):
                 r1 = self.robot(px0, py0, self.psi(k))
                 cost = math.dist(r0, r1) / cfg.reposition_speed + cfg.switch_penalty_s
@@ -408,7 +412,7 @@ class LatticeSearch:
         r0, r1, done = data[:3]
         if done:
             return entry, 0.0
-        corners = self.m.reposition(px, py, r0, r1)
+        corners = self.m.reposition(px, py, r0, r1, draped=self.draped and parent == 0)
         if corners is None:
             return None
         path = sum(math.dist(a, b) for a, b in itertools.pairwise(corners))

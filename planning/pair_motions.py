@@ -146,11 +146,11 @@ class PairMotions:
                 return True
             t = min(t + max(slack + 0.5 * fp.step, fp.step) / self.sweep, length)
 
-    def robot_move_clear(self, px: float, py: float, r0, r1) -> bool:
+    def robot_move_clear(self, px: float, py: float, r0, r1, *, leash: bool = True) -> bool:
         """The robot walks straight r0 -> r1 while the person stands at (px, py): the robot's
-        path, the leash swept over it, and l >= min_leash, or l >= where it starts when that is
-        nearer (tracking error, a person who stepped up: it steps back, never nearer; l <= l0
-        holds: the disk is convex)."""
+        path, the leash swept over it (unless not `leash`), and l >= min_leash, or l >= where
+        it starts when that is nearer (tracking error, a person who stepped up: it steps back,
+        never nearer; l <= l0 holds: the disk is convex)."""
         fp = self.fp
         dx, dy = r1[0] - r0[0], r1[1] - r0[1]
         length = math.hypot(dx, dy)
@@ -163,6 +163,8 @@ class PairMotions:
             return False
         if fp.segment_slack(r0[0], r0[1], r1[0], r1[1], fp.robot_threshold) < 0.0:
             return False
+        if not leash:
+            return True
         t = 0.0
         while True:
             slack = fp.leash_slack(px, py, r0[0] + t * dx / length, r0[1] + t * dy / length)
@@ -184,18 +186,25 @@ class PairMotions:
             and fp.segment_slack(a[0], a[1], b[0] + ex, b[1] + ey, fp.leash_threshold) >= 0.0
         )
 
-    def reposition(self, px: float, py: float, r0, r1) -> list | None:
+    def reposition(self, px: float, py: float, r0, r1, *, draped: bool = False) -> list | None:
         """The slack robot's corners from r0 to r1 around the person standing at (px, py):
         straight when that is clear, else tucked in: via the point TUCK beyond min_leash from
         the person on the bisector (a guide dog stepping back to its handler to come round
-        a jamb); None when neither is clear."""
-        if self.robot_move_clear(px, py, r0, r1):
+        a jamb); None when neither is clear. `draped`: the walk starts with the slack leash
+        round a corner (its line blocked), so only the robot's path is checked, and the
+        leash's line where the walk ends."""
+        if draped and self.fp.leash_slack(px, py, r1[0], r1[1]) < 0.0:
+            return None
+        leash = not draped
+        if self.robot_move_clear(px, py, r0, r1, leash=leash):
             return [r0, r1]
         a0 = math.atan2(r0[1] - py, r0[0] - px)
         mid = a0 + 0.5 * wrap_angle(math.atan2(r1[1] - py, r1[0] - px) - a0)
         ell = self.min_leash + TUCK
         m = (px + ell * math.cos(mid), py + ell * math.sin(mid))
-        if self.robot_move_clear(px, py, r0, m) and self.robot_move_clear(px, py, m, r1):
+        if self.robot_move_clear(px, py, r0, m, leash=leash) and self.robot_move_clear(
+            px, py, m, r1, leash=leash
+        ):
             return [r0, m, r1]
         return None
 

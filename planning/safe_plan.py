@@ -35,6 +35,11 @@ STATUS_NAMES = {
 }
 
 
+#: `LocalPlanResult.solver` of a stop the planning node published without running a solver (no
+#: state yet, stale data, no map or goal); a planner's own stop is "<planner>/safe_stop".
+NO_SOLVE = "safe_stop"
+
+
 def status_name(status: int) -> str:
     """The name of a `local_plan_lcmt.status`; an unknown code (a newer peer's) is named by its
     number instead of failing."""
@@ -115,5 +120,5 @@ def safe_stop_plan(
             modes[k + 1] = mode
         forces[n] = forces[n - 1]
     return LocalPlanResult(
-        states, inputs, modes, forces, times, status=status, reason=reason, solver="safe_stop"
+        states, inputs, modes, forces, times, status=status, reason=reason, solver=NO_SOLVE
     )

@@ -19,7 +19,7 @@ from evaluation.scan_synth import ANGLE_INCREMENT, ANGLE_MIN, RANGE_MAX, synthet
 from lcmtypes.lidar_scan_lcmt import lidar_scan_lcmt
 from lcmtypes.state_estimator_lcmt import state_estimator_lcmt
 from mapping.carmen import load_clf, load_relations, relations_error
-from mapping.consistency import double_wall_share
+from mapping.consistency import double_wall_share, offset_wall_share
 from mapping.pose_graph import PoseGraph
 from mapping.slam import (
     MappingConfig,
@@ -29,6 +29,7 @@ from mapping.slam import (
     records_from_lcm_log,
     records_from_ranges,
     render_map,
+    render_visits,
     scan_field,
     to_world,
     verify_closure,
@@ -251,6 +252,41 @@ def test_maps_an_lcm_log_of_the_doorway(sim_log, grid, tmp_path):
     assert (~built.unknown & ~built.occupied).sum() > 1000  # free space was carved
 
 
+def _out_and_back(grid, rng) -> tuple[list, np.ndarray]:
+    """Scans from the start room into the corridor and back the same way, 10 Hz, 24 s; the
+    true poses."""
+    xs = np.concatenate((4.0 + 0.05 * np.arange(120), 4.0 + 0.05 * np.arange(120)[::-1]))
+    poses = np.column_stack((xs, np.full_like(xs, START[1]), np.zeros_like(xs)))
+    scans = [synthetic_scan(grid, tuple(p), rng) for p in poses]
+    n = len(poses)
+    cfg = MappingConfig()
+    recs = records_from_ranges(
+        0.1 * np.arange(n), scans, [ANGLE_MIN] * n, [ANGLE_INCREMENT] * n, poses, cfg
+    )
+    return recs, poses
+
+
+def test_visits_at_true_poses_agree_and_a_shifted_return_does_not(grid):
+    recs, poses = _out_and_back(grid, np.random.default_rng(2))
+    cfg = MappingConfig()
+    visits, spans = render_visits(recs, poses, cfg, visit_seconds=6.0)
+    whole = render_map(recs, poses, cfg)
+    assert len(visits) == 4
+    frame = (whole.origin, whole.occupied.shape)
+    assert all((v.origin, v.occupied.shape) == frame for v in visits)
+    assert spans[0][0] == 0.0 and all(a[1] < b[0] for a, b in itertools.pairwise(spans))
+    aligned = offset_wall_share(visits, spans, min_separation=6.0)
+    assert aligned.pairs == 6 and aligned.compared > 500
+    assert aligned.share < 0.02
+    # The way back 0.2 m off across the corridor: the same walls seen beside themselves.
+    shifted = poses.copy()
+    shifted[120:, 1] += 0.2
+    visits, spans = render_visits(recs, shifted, cfg, visit_seconds=6.0)
+    off = offset_wall_share(visits, spans, min_separation=6.0)
+    assert off.share > 10 * max(aligned.share, 0.01)
+    assert np.median(np.abs(off.offsets)) == pytest.approx(0.2, abs=0.051)
+
+
 def test_lcm_log_without_scans_is_a_user_error(tmp_path):
     p = tmp_path / "empty.lcm"
     log = lcm.EventLog(str(p), "w", overwrite=True)
@@ -291,17 +327,24 @@ def test_aces_segment_maps_within_a_bound():
 
 
 @pytest.fixture(scope="module")
-def mit_double_walls() -> tuple[float, float]:
-    """Doubled-wall share of the MIT CSAIL map from our trajectory and from raw odometry."""
+def mit_run():
+    """The MIT CSAIL log's scans, our trajectory and the raw odometry."""
     log = load_clf(MIT)
     cfg = MappingConfig()
     recs = records_from_ranges(
         log.times, log.ranges, log.angle_min, log.angle_increment, log.odometry, cfg
     )
-    res = build_trajectory(recs, cfg)
+    return recs, build_trajectory(recs, cfg).poses, log.odometry
+
+
+@pytest.fixture(scope="module")
+def mit_double_walls(mit_run) -> tuple[float, float]:
+    """Doubled-wall share of the MIT CSAIL map from our trajectory and from raw odometry."""
+    recs, poses, odometry = mit_run
+    cfg = MappingConfig()
     return (
-        double_wall_share(render_map(recs, res.poses, cfg)),
-        double_wall_share(render_map(recs, log.odometry, cfg)),
+        double_wall_share(render_map(recs, poses, cfg)),
+        double_wall_share(render_map(recs, odometry, cfg)),
     )
 
 
@@ -323,6 +366,30 @@ def test_mit_csail_map_has_no_double_walls(mit_double_walls):
     """MIT CSAIL has no relations: its map must be consistent, no wall seen twice."""
     ours, _ = mit_double_walls
     assert ours < DOUBLE_WALL_BOUND
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not MIT.exists(), reason="real data not present")
+def test_mit_csail_visits_see_a_misaligned_pass_beside_itself(mit_run):
+    """The instrument on real data: MIT's own visits agree far more often than they see a
+    wall beside itself (1.7 % of re-seen wall cells); the same log with a revisited sixth of
+    it (scans 60-75 %, through the diagonal corridors) moved 0.2 m or turned 2 deg about its
+    centre scores 8.5-9.4 % (measured)."""
+    recs, poses, _ = mit_run
+    cfg = MappingConfig()
+    own = offset_wall_share(*render_visits(recs, poses, cfg))
+    assert own.compared > 10_000
+    assert own.coincident > 0.5 * own.compared
+    i0, i1 = int(0.6 * len(poses)), int(0.75 * len(poses))
+    centre = poses[i0:i1, :2].mean(axis=0)
+    for dx, dth in ((0.2, 0.0), (0.0, math.radians(2))):
+        moved = poses.copy()
+        c, s = math.cos(dth), math.sin(dth)
+        xy = moved[i0:i1, :2] - centre
+        moved[i0:i1, :2] = xy @ np.array([[c, s], [-s, c]]) + centre + (dx, 0.0)
+        moved[i0:i1, 2] += dth
+        off = offset_wall_share(*render_visits(recs, moved, cfg))
+        assert off.share > 3 * own.share, (dx, dth, off.share, own.share)
 
 
 @pytest.mark.parametrize(

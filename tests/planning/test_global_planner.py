@@ -576,3 +576,23 @@ def test_a_rigid_guide_takes_up_a_slack_start_first():
     assert path.note.startswith("took up 0.10 m of slack")
     assert path.modes[0] == SLACK and np.all(path.modes[1:] == TAUT)
     assert path.waypoints[1, 4] == pytest.approx(MODEL.leash_length)
+
+
+def test_a_slack_leash_round_a_corner_is_straightened_by_the_first_walk():
+    # s_bend with the `offset` person, the state at t = 38.1 s: the robot round the first
+    # bend on a slack leash whose line passes the corner closer than the bare footprint allows
+    # (a leash draped round a jamb). Refused as "leash crosses an obstacle", every replan
+    # failed and the pair stood 80 s to the timeout.
+    scenario, grid = load("s_bend")
+    m = scenario.model
+    q0 = np.array([8.0801, 1.8384, -0.297, 0.1653, 1.1691])
+    path = plan_global(grid, q0, person_goal(scenario), m, CONFIG)
+    assert path.status == STATUS_OK, path.reason
+    assert "leash round a corner" in path.note
+    assert path.modes[0] == SLACK  # the robot walks round the standing person first
+    robot, person, _ = min_clearances(grid, path.waypoints)
+    assert robot >= m.robot_radius and person >= m.person_radius
+    # The same pair on a taut leash would pull the person into the corner: still refused.
+    taut = q0.copy()
+    taut[4] = m.leash_length
+    assert plan_global(grid, taut, person_goal(scenario), m, CONFIG).status == STATUS_START_INVALID
