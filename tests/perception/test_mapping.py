@@ -359,8 +359,8 @@ def test_mit_csail_map_has_far_fewer_double_walls_than_odometry(mit_double_walls
 @pytest.mark.skipif(not MIT.exists(), reason="real data not present")
 @pytest.mark.xfail(
     strict=True,
-    reason="known failure: the MIT CSAIL map has 11.5 % doubled walls (raw odometry 21.8 %, "
-    "ACES 1.7 %); each quarter of the log mapped alone has 6.7-11.1 % (furniture, railings)",
+    reason="known failure: the MIT CSAIL map has 9.6 % doubled walls (12-25; ACES 1.6 %), 61 % "
+    "of them doubled within one 30 s visit (structure); walls seen offset between visits: 1.7 %",
 )
 def test_mit_csail_map_has_no_double_walls(mit_double_walls):
     """MIT CSAIL has no relations: its map must be consistent, no wall seen twice."""
